@@ -5,6 +5,8 @@ Loaded from TOML by :func:`bench.vehicles.load_vehicle`; every number carries it
 
 from __future__ import annotations
 
+import math
+
 import dataclasses
 from dataclasses import dataclass
 
@@ -99,7 +101,7 @@ class VehicleSpec:
 
     @property
     def theta_bounds_rad(self) -> tuple[float, float]:
-        return float(np.radians(self.arm.theta_min_deg)), float(np.radians(self.arm.theta_max_deg))
+        return math.radians(self.arm.theta_min_deg), math.radians(self.arm.theta_max_deg)
 
     def with_gamma(self, gamma_w_per_n1_5: float) -> "VehicleSpec":
         """A copy whose rotor power law uses a calibrated gamma."""

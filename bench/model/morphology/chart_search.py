@@ -11,29 +11,97 @@ search from a previous answer.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from bench.model.morphology import equal_thrust as eq
 from bench.model.morphology.active_set import polish
-from bench.model.morphology.kernel import SPACING_SLACK_M, Problem, make_problem, row_norms_cs, spacing_min_sq
+from bench.model.morphology.kernel import (
+    _CX,
+    _CY,
+    SPACING_SLACK_M,
+    Problem,
+    SpecConstants,
+    core_from_q,
+    make_problem,
+    matmul_chunked,
+    row_norms_cs,
+    spacing_min_sq,
+    spec_constants,
+)
 from bench.model.morphology.settings import Counter, ExactSettings
 from bench.model.morphology.symmetry import HALF_TURN, Symmetry, stabiliser
-from bench.model.vehicle import Payload
+from bench.model.vehicle import Payload, VehicleSpec
 
 
-def chart_score(prob: Problem, target: np.ndarray, t1: np.ndarray, t2: np.ndarray) -> np.ndarray:
-    """C on the equal-thrust set at chart points (t1, t2), -inf where not a valid morphology."""
-    c, s, nb2 = eq.complete(target, np.cos(t1), np.sin(t1), np.cos(t2), np.sin(t2))
-    g, sp = row_norms_cs(prob, c, s)
+#: feature columns (see kernel._linear_map) of arms 1, 2 and of arms 3, 4:
+#: cos of both, sin of both, cos 2theta of both, sin 2theta of both
+_ARMS12 = [1, 2, 5, 6, 9, 10, 13, 14]
+_ARMS34 = [3, 4, 7, 8, 11, 12, 15, 16]
+
+
+@dataclass(frozen=True)
+class ChartPoints:
+    """Chart points (theta_1, theta_2) with what does not depend on the payload precomputed:
+    the arms 1, 2 cos/sin and their part of the linear rows (from the payload-free map)."""
+
+    c1: np.ndarray
+    s1: np.ndarray
+    c2: np.ndarray
+    s2: np.ndarray
+    q12: np.ndarray  # (rows, N): base_map[:, arms 1-2 features] @ those features
+
+
+def _arm_features(ca: np.ndarray, cb: np.ndarray, sa: np.ndarray, sb: np.ndarray) -> np.ndarray:
+    """Features (8, N) of two arms in the column order of _ARMS12 / _ARMS34."""
+    f = np.empty((8, ca.shape[0]))
+    f[0], f[1], f[2], f[3] = ca, cb, sa, sb
+    c, sn = f[0:2], f[2:4]
+    f[4:6] = c * c - sn * sn  # cos 2 theta
+    f[6:8] = 2.0 * c * sn  # sin 2 theta
+    return f
+
+
+def chart_points(k: SpecConstants, t1: np.ndarray, t2: np.ndarray) -> ChartPoints:
+    c1, s1, c2, s2 = np.cos(t1), np.sin(t1), np.cos(t2), np.sin(t2)
+    return ChartPoints(c1, s1, c2, s2, matmul_chunked(k.base_map[:, _ARMS12], _arm_features(c1, c2, s1, s2)))
+
+
+@functools.lru_cache(maxsize=8)
+def chart_grid(spec: VehicleSpec, n: int) -> tuple[np.ndarray, ChartPoints]:
+    """The n x n chart grid over the travel (points (n*n, 2), theta_1 slow), cached per vehicle."""
+    k = spec_constants(spec)
+    g = np.linspace(k.theta_min_rad, k.theta_max_rad, n)
+    t1, t2 = np.repeat(g, n), np.tile(g, n)
+    return np.stack([t1, t2], axis=-1), chart_points(k, t1, t2)
+
+
+def score_points(prob: Problem, target: np.ndarray, pts: ChartPoints) -> np.ndarray:
+    """C on the equal-thrust set at the chart points, -inf where not a valid morphology: the
+    completion of ``equal_thrust.complete``, then ``kernel.core_from_q`` on the linear rows
+    (arms 1, 2 precomputed, arms 3, 4 one small matrix product)."""
+    c, s, nb2 = eq.complete(target, pts.c1, pts.s1, pts.c2, pts.s2)
+    w = prob.lin_map
+    q = matmul_chunked(w[:, _ARMS34], _arm_features(c[2], c[3], s[2], s[3]))
+    q += w[:, :1]
+    q += pts.q12
+    q[_CX:_CY + 1] -= pts.q12[_CX:_CY + 1] * (1.0 - 1.0 / prob.total_mass_kg)  # the map's CoG rows are / M
+    det, n13, n24, sp = core_from_q(prob, q)
     ok = eq.valid(prob, c, s, nb2)
     smin2 = spacing_min_sq(prob)
     if smin2 is not None:
         ok &= sp.min(axis=0) >= smin2 - 2.0 * SPACING_SLACK_M * math.sqrt(smin2)
     with np.errstate(divide="ignore", invalid="ignore"):
-        cval = 1.0 / np.sqrt(np.max(g, axis=0))
+        cval = np.abs(det) / np.sqrt(np.maximum(n13, n24))  # eq (9): 1 / sqrt(max(g13, g24))
     return np.where(ok & np.isfinite(cval), cval, -np.inf)
+
+
+def chart_score(prob: Problem, target: np.ndarray, t1: np.ndarray, t2: np.ndarray) -> np.ndarray:
+    """C on the equal-thrust set at chart points (t1, t2), -inf where not a valid morphology."""
+    return score_points(prob, target, chart_points(prob.k, np.asarray(t1, float), np.asarray(t2, float)))
 
 
 def _chart_fn(prob: Problem, target: np.ndarray, scale: float):
@@ -130,7 +198,7 @@ def _chart_search(prob: Problem, target: np.ndarray, syms: tuple[Symmetry, ...],
     lo, hi = prob.k.theta_min_rad, prob.k.theta_max_rad
     n = st.chart_grid
     g = np.linspace(lo, hi, n)
-    score = chart_score(prob, target, np.repeat(g, n), np.tile(g, n))
+    score = score_points(prob, target, chart_grid(prob.spec, n)[1])
     count.n += 1
     maxima = _local_maxima(score, n)
     if maxima.size == 0:

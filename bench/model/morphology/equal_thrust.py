@@ -20,6 +20,8 @@ valid where |b| <= 2 and theta_3, theta_4 are inside the travel.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from bench.model.morphology.kernel import ANGLE_SLACK_RAD, Problem
@@ -41,12 +43,22 @@ def complete(target: np.ndarray, c1: np.ndarray, s1: np.ndarray, c2: np.ndarray,
     bx = target[0] - c1 + c2  # u1 = (c1, s1), u2 = (-c2, s2)
     by = target[1] - s1 - s2
     nb2 = bx * bx + by * by
-    safe = np.maximum(nb2, 1e-300)
-    root = np.sqrt(np.maximum(1.0 / safe - 0.25, 0.0))
-    u3x = np.where(nb2 > 0.0, 0.5 * bx + by * root, -1.0)  # b = 0: u3 = (-1, 0), u4 = (1, 0)
-    u3y = 0.5 * by - bx * root
-    c = np.stack([c1, c2, -u3x, bx - u3x])
-    s = np.stack([s1, s2, -u3y, u3y - by])
+    c = np.empty((4,) + nb2.shape)
+    s = np.empty((4,) + nb2.shape)
+    c[0], c[1], s[0], s[1] = c1, c2, s1, s2
+    with np.errstate(divide="ignore", invalid="ignore"):  # b = 0 gives inf * 0, fixed below
+        root = np.sqrt(np.maximum(1.0 / nb2 - 0.25, 0.0))
+        u3x = np.multiply(by, root, out=c[2])
+        u3y = np.multiply(bx, root, out=s[2])
+    u3x += 0.5 * bx
+    np.subtract(0.5 * by, u3y, out=u3y)
+    zero = nb2 == 0.0
+    if zero.any():  # b = 0: u3 = (-1, 0), u4 = (1, 0)
+        u3x[zero], u3y[zero] = -1.0, 0.0
+    np.subtract(bx, u3x, out=c[3])
+    np.subtract(u3y, by, out=s[3])
+    np.negative(u3x, out=c[2])  # c3 = -u3x, s3 = -u3y (in place, after their last use)
+    np.negative(u3y, out=s[2])
     return c, s, nb2
 
 
@@ -63,8 +75,16 @@ def chart_margins(prob: Problem, c: np.ndarray, s: np.ndarray, nb2: np.ndarray) 
 
 
 def valid(prob: Problem, c: np.ndarray, s: np.ndarray, nb2: np.ndarray) -> np.ndarray:
-    """Where the completion exists and arms 3, 4 are inside the travel."""
-    return np.all(chart_margins(prob, c, s, nb2) >= -ANGLE_SLACK_RAD, axis=0)
+    """Where the completion exists and arms 3, 4 are inside the travel (``chart_margins`` >=
+    -ANGLE_SLACK_RAD, compared row by row without building the margins)."""
+    k = prob.k
+    cmin, smin = math.cos(k.theta_max_rad) - ANGLE_SLACK_RAD, math.sin(k.theta_min_rad) - ANGLE_SLACK_RAD
+    ok = nb2 <= 4.0 + ANGLE_SLACK_RAD
+    ok &= c[2] >= cmin
+    ok &= s[2] >= smin
+    ok &= c[3] >= cmin
+    ok &= s[3] >= smin
+    return ok
 
 
 def angles(c: np.ndarray, s: np.ndarray) -> np.ndarray:

@@ -35,6 +35,7 @@ import numpy as np
 
 from bench.errors import InfeasiblePayload
 from bench.model.morphology import chart_search, eta_search
+from bench.model.morphology import warm as warm_path
 from bench.model.morphology import equal_thrust as eq
 from bench.model.morphology.kernel import Problem, make_problem
 from bench.model.morphology.settings import ETA_REL_TOL, Counter, ExactSettings
@@ -71,21 +72,14 @@ def solve(prob: Problem, syms: tuple[Symmetry, ...], warm_start: np.ndarray | No
     target = eq.target_arm_sum(prob)
     reach_possible = eta_search.reach_bound(prob, target)
     warm = None if warm_start is None else np.asarray(warm_start, dtype=float)
-    if warm is not None and reach_possible:
-        y = chart_search.reachable_warm(prob, target, warm[:2], st, count)
-        if y is not None:
-            return ExactOutcome(chart_search.chart_theta(target, y), True, count.n, True)
+    if warm is not None:
+        theta = _warm(prob, target, reach_possible, warm, st, count)
+        if theta is not None:
+            return ExactOutcome(theta[0], theta[1], count.n, True)
     theta = chart_search.reachable_cold(prob, target, syms, st, count) if reach_possible else None
     if theta is not None:
         return ExactOutcome(theta, True, count.n, False)
-    found, used_warm = None, False
-    if warm is not None:
-        found = eta_search.eta_max(prob, [np.clip(warm, prob.k.theta_min_rad, prob.k.theta_max_rad)], count)
-        used_warm = found is not None and math.sqrt(2.0) / found[1] < 1.0 - ETA_REL_TOL
-        if not used_warm:
-            found = None
-    if found is None:
-        found = eta_search.eta_max(prob, eta_search.grid_starts(prob, syms, st, count), count)
+    found = eta_search.eta_max(prob, eta_search.grid_starts(prob, syms, st, count), count)
     if found is None:
         raise InfeasiblePayload(_infeasible_reason(prob))
     theta, phi_star = found
@@ -97,7 +91,34 @@ def solve(prob: Problem, syms: tuple[Symmetry, ...], warm_start: np.ndarray | No
         return ExactOutcome(theta, True, count.n, False)
     if not eta_search.isolated(prob, theta, count):
         theta = eta_search.c_on_eta_set(prob, theta, phi_star, count)
-    return ExactOutcome(theta, False, count.n, used_warm)
+    return ExactOutcome(theta, False, count.n, False)
+
+
+def _warm(prob: Problem, target: np.ndarray, reach_possible: bool, warm: np.ndarray, st: ExactSettings,
+          count: Counter) -> tuple[np.ndarray, bool] | None:
+    """(theta, reachable) from the warm path (``warm``), or None when it cannot vouch for an
+    answer: a certified local optimum near the previous answer that a coarse chart grid does
+    not beat by 0.1 % in C (reachable), or, where that grid holds no equal-thrust morphology,
+    a certified isolated maximum of eta below 1."""
+    coarse = None
+    if reach_possible:
+        found = warm_path.reachable(prob, target, warm, st.kkt, count)
+        coarse = _coarse_chart(prob, target, st, count)
+        if found is not None:
+            theta, c_warm = found
+            return (theta, True) if float(coarse.max()) <= c_warm * (1.0 + 1e-3) else None
+        if np.isfinite(coarse).any():  # equal thrust is reachable: only the cold search can say where
+            return None
+    found_eta = warm_path.unreachable(prob, warm, st.kkt, count)
+    if found_eta is None or math.sqrt(2.0) / found_eta[1] >= 1.0 - ETA_REL_TOL:
+        return None
+    return found_eta[0], False
+
+
+def _coarse_chart(prob: Problem, target: np.ndarray, st: ExactSettings, count: Counter) -> np.ndarray:
+    """C on a coarse (warm_check_grid squared) chart grid, -inf where not a valid morphology."""
+    count.n += 1
+    return chart_search.score_points(prob, target, chart_search.chart_grid(prob.spec, st.warm_check_grid)[1])
 
 
 def _infeasible_reason(prob: Problem) -> str:

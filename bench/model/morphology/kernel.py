@@ -159,7 +159,7 @@ def make_problem(spec: VehicleSpec, payload: Payload) -> Problem:
     w = k.base_map.copy()
     w[_CX, 0] += mp * px
     w[_CY, 0] += mp * py
-    w[[_CX, _CY]] /= total
+    w[_CX:_CY + 1] /= total  # rows _CX, _CY are adjacent: a slice, not fancy indexing
     cube = mp * k.cube_side_m**2 / 6.0
     w[_JXX, 0] += cube + mp * py * py
     w[_JYY, 0] += cube + mp * px * px
@@ -203,16 +203,25 @@ def _features(c: np.ndarray, s: np.ndarray) -> np.ndarray:
     return feats
 
 
-def _core(prob: Problem, c: np.ndarray, s: np.ndarray):
-    """Linear quantities, the CoG, the xy inertia about the CoG (eq 13) and det[D13 D24]."""
-    feats = _features(c, s)
-    n = feats.shape[1]
+def linear_quantities(prob: Problem, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """The rows named above (rows, N) from cos/sin arrays (4, N): one matrix product."""
+    return matmul_chunked(prob.lin_map, _features(c, s))
+
+
+def matmul_chunked(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a @ b in column chunks of _CHUNK (see there: OpenBLAS threads hurt on a loaded machine)."""
+    n = b.shape[1]
     if n <= _CHUNK:
-        q = prob.lin_map @ feats  # (rows, N)
-    else:
-        q = np.empty((_N_ROWS, n))
-        for i in range(0, n, _CHUNK):
-            np.matmul(prob.lin_map, feats[:, i:i + _CHUNK], out=q[:, i:i + _CHUNK])
+        return a @ b
+    out = np.empty((a.shape[0], n))
+    for i in range(0, n, _CHUNK):
+        np.matmul(a, b[:, i:i + _CHUNK], out=out[:, i:i + _CHUNK])
+    return out
+
+
+def core_from_q(prob: Problem, q: np.ndarray):
+    """det[D13 D24], the squared row norms of dF/dalpha times det^2 (eq 8, with the xy inertia
+    about the CoG, eq 13) and the squared neighbour distances, from the linear rows q."""
     ax, ay, bx, by, cx, cy = q[:6]
     m = prob.total_mass_kg
     jxx = q[_JXX] - m * cy * cy  # eq (13): about the CoG
@@ -223,7 +232,13 @@ def _core(prob: Problem, c: np.ndarray, s: np.ndarray):
     n24 = (ax * jxx + ay * jxy) ** 2 + (ax * jxy + ay * jyy) ** 2
     e = q[_SPACING_ROWS]
     spacing_sq = e[0::2] ** 2 + e[1::2] ** 2
-    return q, det, n13, n24, spacing_sq
+    return det, n13, n24, spacing_sq
+
+
+def _core(prob: Problem, c: np.ndarray, s: np.ndarray):
+    """Linear quantities, det[D13 D24], the scaled row norms and the spacings (see above)."""
+    q = linear_quantities(prob, c, s)
+    return (q, *core_from_q(prob, q))
 
 
 def row_norms_cs(prob: Problem, c: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -62,6 +62,11 @@ def validate_payload(payload: Payload) -> Payload:
 def validate_theta(spec: VehicleSpec, theta_rad: np.ndarray, *, check_spacing: bool = True) -> np.ndarray:
     """Four finite arm angles inside the travel (and, if asked, respecting the rotor spacing)."""
     t = np.asarray(theta_rad, dtype=float)
+    if t.shape == (4,) and not check_spacing:  # the warm-start check, on every online solve: plain floats
+        lo, hi = spec.theta_bounds_rad
+        vals = t.tolist()
+        if all(math.isfinite(v) and lo - 1e-9 <= v <= hi + 1e-9 for v in vals):
+            return np.array([min(max(v, lo), hi) for v in vals])
     if t.shape != (4,):
         raise InvalidMorphology(f"a morphology is four arm angles, got shape {t.shape}", field="theta")
     if not np.all(np.isfinite(t)):

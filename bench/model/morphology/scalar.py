@@ -70,10 +70,22 @@ def scalar_problem(prob: Problem) -> ScalarProblem:
                          total_mass_kg=prob.total_mass_kg, weight_n=prob.weight_n)
 
 
-def evaluate_one(sp: ScalarProblem, t1: float, t2: float, t3: float, t4: float) -> ScalarFigures:
-    """Hover figures of the morphology (t1, t2, t3, t4) rad (the formulas of ``kernel``)."""
-    c1, c2, c3, c4 = math.cos(t1), math.cos(t2), math.cos(t3), math.cos(t4)
-    s1, s2, s3, s4 = math.sin(t1), math.sin(t2), math.sin(t3), math.sin(t4)
+class HoverCore(NamedTuple):
+    """The quantities every scalar figure is built from (see ``hover_core``)."""
+
+    alpha: float
+    beta: float
+    g13: float
+    g24: float
+    spacing_sq_m2: tuple[float, float, float, float]
+    cog_x_m: float
+    cog_y_m: float
+
+
+def hover_core(sp: ScalarProblem, c1: float, c2: float, c3: float, c4: float,
+               s1: float, s2: float, s3: float, s4: float) -> HoverCore | None:
+    """Hover split, squared row norms and spacings from the arms' cos/sin (None when D13 is
+    parallel to D24: no hover solution; numpy's kernel gives nan / inf there)."""
     d, l = sp.width_m, sp.arm_m
     ax, ay = d + l * (c1 + c3), d + l * (s1 + s3)  # D13 = r1 - r3, eq (1)
     bx, by = -d - l * (c2 + c4), d + l * (s2 + s4)  # D24 = r2 - r4
@@ -87,27 +99,41 @@ def evaluate_one(sp: ScalarProblem, t1: float, t2: float, t3: float, t4: float) 
     jxy = (sp.j0_xy - sp.lin_xy * ((c1 + s1) - (c2 + s2) + (c3 + s3) - (c4 + s4))
            - sp.half_i_end * big_s_alt + m * cx * cy)
     det = ax * by - bx * ay
-    if det == 0.0:  # D13 parallel to D24: no hover solution (numpy's kernel gives nan / inf)
-        return _SINGULAR._replace(weight_n=sp.weight_n)
+    if det == 0.0:
+        return None
     det2 = det * det
     n13 = (bx * jxx + by * jxy) ** 2 + (bx * jxy + by * jyy) ** 2  # eq (8), times det^2
     n24 = (ax * jxx + ay * jxy) ** 2 + (ax * jxy + ay * jyy) ** 2
     hx, hy = 2.0 * cx - l * (c4 - c3), 2.0 * cy + d + l * (s3 + s4)  # 2 CoG - r3 - r4
     alpha = (by * hx - bx * hy) / det  # eq (4-6), hover
     beta = (ax * hy - ay * hx) / det
-    a1, b1 = max(alpha, 0.0), max(beta, 0.0)
-    a3, b3 = max(1.0 - alpha, 0.0), max(1.0 - beta, 0.0)
-    sum_pow = a1 * math.sqrt(a1) + b1 * math.sqrt(b1) + a3 * math.sqrt(a3) + b3 * math.sqrt(b3)
-    total = a1 + b1 + a3 + b3
     sp_sq = ((d + l * (c1 + c2)) ** 2 + (l * (s2 - s1)) ** 2,  # r2 - r1
              (l * (c2 - c3)) ** 2 + (d + l * (s2 + s3)) ** 2,  # r3 - r2
              (d + l * (c3 + c4)) ** 2 + (l * (s3 - s4)) ** 2,  # r4 - r3
              (l * (c1 - c4)) ** 2 + (d + l * (s1 + s4)) ** 2)  # r1 - r4
+    return HoverCore(alpha, beta, n13 / det2, n24 / det2, sp_sq, cx, cy)
+
+
+def power_sum(alpha: float, beta: float) -> float:
+    """sum f_i^1.5 / (F/2)^1.5 of the hover split (thrusts below 0 counted as 0): sqrt(2)/eta."""
+    a1, b1 = max(alpha, 0.0), max(beta, 0.0)
+    a3, b3 = max(1.0 - alpha, 0.0), max(1.0 - beta, 0.0)
+    return a1 * math.sqrt(a1) + b1 * math.sqrt(b1) + a3 * math.sqrt(a3) + b3 * math.sqrt(b3)
+
+
+def evaluate_one(sp: ScalarProblem, t1: float, t2: float, t3: float, t4: float) -> ScalarFigures:
+    """Hover figures of the morphology (t1, t2, t3, t4) rad (the formulas of ``kernel``)."""
+    core = hover_core(sp, math.cos(t1), math.cos(t2), math.cos(t3), math.cos(t4),
+                      math.sin(t1), math.sin(t2), math.sin(t3), math.sin(t4))
+    if core is None:
+        return _SINGULAR._replace(weight_n=sp.weight_n)
+    alpha, beta = core.alpha, core.beta
+    total = max(alpha, 0.0) + max(beta, 0.0) + max(1.0 - alpha, 0.0) + max(1.0 - beta, 0.0)
     return ScalarFigures(alpha=alpha, beta=beta,
-                         efficiency=total * math.sqrt(total) / (2.0 * sum_pow),  # eq (7)
-                         controllability=math.sqrt(det2 / max(n13, n24)),  # eq (9)
-                         g13=n13 / det2, g24=n24 / det2, spacing_sq_m2=sp_sq,
-                         cog_x_m=cx, cog_y_m=cy, weight_n=sp.weight_n)
+                         efficiency=total * math.sqrt(total) / (2.0 * power_sum(alpha, beta)),  # eq (7)
+                         controllability=1.0 / math.sqrt(max(core.g13, core.g24)),  # eq (9)
+                         g13=core.g13, g24=core.g24, spacing_sq_m2=core.spacing_sq_m2,
+                         cog_x_m=core.cog_x_m, cog_y_m=core.cog_y_m, weight_n=sp.weight_n)
 
 
 _NAN = math.nan

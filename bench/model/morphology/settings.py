@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from bench.model.morphology.active_set import PolishSettings
+from bench.model.morphology.kkt import KKTSettings
 
 #: relative tolerance on eta for "maximises eta": eta >= eta_max (1 - ETA_REL_TOL)
 ETA_REL_TOL = 1e-9
@@ -21,11 +22,13 @@ class ExactSettings:
     zoom_shrink: float = 4.0
     polish_window: float = 1e-3  # polish the zoomed maxima within this fraction of the best C
     retry_widen: float = 4.0  # a polish that certifies nothing is retried with near_rad x this
-    warm_near_rad: float = 0.02  # active-set neighbourhood of the polish straight from a warm start
-    warm_check_grid: int = 16  # coarse chart grid that must not beat a warm answer by > 0.1 %
+    #: coarse chart grid that must not beat a warm answer by > 0.1 % (nor, for an unreachable
+    #: warm answer, hold any equal-thrust morphology)
+    warm_check_grid: int = 16
     theta_grid: int = 7  # points per axis of the 4-D grid (unreachable case)
     theta_starts: int = 3  # SLSQP starts from the best feasible grid points
     polish: PolishSettings = field(default_factory=PolishSettings)
+    kkt: KKTSettings = field(default_factory=KKTSettings)  # Newton of the warm path
 
 
 class Counter:

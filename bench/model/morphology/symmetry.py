@@ -11,6 +11,7 @@ and a payload that a symmetry leaves in place has optima in mirror pairs (or sel
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,9 +78,14 @@ def travel_symmetric(spec: VehicleSpec) -> bool:
 
 def stabiliser(spec: VehicleSpec, payload: Payload, tol_m: float = 1e-12) -> tuple[Symmetry, ...]:
     """The symmetries that leave this problem unchanged (the identity first)."""
-    p = np.zeros(2) if payload.mass_kg == 0 else np.asarray(payload.pos_body_m, dtype=float)
+    px, py = (0.0, 0.0) if payload.mass_kg == 0 else (float(payload.pos_body_m[0]), float(payload.pos_body_m[1]))
     flips_ok = travel_symmetric(spec)
-    return tuple(s for s in D4 if (flips_ok or not s.flip) and np.all(np.abs(s.apply_point(p) - p) <= tol_m))
+    out = []
+    for s in D4:  # plain floats: this runs on every solve, and numpy's per-call cost dominates here
+        (a, b), (c, d) = s.r.tolist()
+        if (flips_ok or not s.flip) and abs(a * px + b * py - px) <= tol_m and abs(c * px + d * py - py) <= tol_m:
+            out.append(s)
+    return tuple(out)
 
 
 def mapped_payload(sym: Symmetry, payload: Payload) -> Payload:
@@ -95,10 +101,14 @@ def canonical_with_twins(theta_rad: np.ndarray, syms: tuple[Symmetry, ...],
     Picking the smallest (in theta_1, then theta_2, ...) makes the answer deterministic however
     the search happened to land in the orbit.
     """
-    orbit: list[np.ndarray] = []
-    for s in syms:
-        t = s.apply_theta(theta_rad)
-        if not any(np.max(np.abs(t - o)) <= tol_rad for o in orbit):
+    if len(syms) <= 1:  # no symmetry (the usual case online): the orbit is the point itself
+        return np.asarray(theta_rad, dtype=float), ()
+    t0 = [float(v) for v in theta_rad]
+    half_pi = math.pi / 2  # plain floats: numpy's per-call cost would dominate for four angles
+    images = sorted((tuple(half_pi - t0[i] if s.flip else t0[i] for i in s.perm) for s in syms),
+                    key=lambda t: tuple(round(v, 9) for v in t))
+    orbit = [images[0]]
+    for t in images[1:]:  # sorted, so coinciding images are neighbours
+        if max(abs(a - b) for a, b in zip(t, orbit[-1])) > tol_rad:
             orbit.append(t)
-    keyed = sorted(orbit, key=lambda t: tuple(np.round(t, 9)))
-    return keyed[0], tuple(keyed[1:])
+    return np.array(orbit[0]), tuple(np.array(t) for t in orbit[1:])

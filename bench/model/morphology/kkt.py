@@ -1,0 +1,371 @@
+"""Newton's method on the KKT conditions of one guessed active set, in plain Python floats.
+
+The warm-start path re-solves a problem whose answer has just been found for a nearby payload.
+The answer's *structure* then rarely changes: the same arms sit on their travel stops, the same
+rotor pairs touch the spacing limit, the same rotor pairs' row norms tie at C's kink. So instead
+of searching, it guesses that structure (the active set) and solves its KKT conditions directly:
+
+    minimise  max_{p in P} g_p(x)   subject to  h_a(x) = 0 (a in A),  x_j fixed (j in F)
+
+with unknowns z = (x_free, tau, lambda_P, mu_A),
+
+    sum_P lambda_p grad g_p - sum_A mu_a grad h_a = 0,   sum_P lambda_p = 1,
+    g_p(x) = tau (p in P),   h_a(x) = 0 (a in A),
+
+(the same system as ``active_set.polish``, which tries many active sets at once with numpy;
+this one takes one, on scalars, because a numpy call costs 1-10 us and a warm solve wants to
+be well under a millisecond). Derivatives are finite differences of a scalar function: a
+central gradient and a compact Hessian stencil (1 + 2n + n(n-1)/2 points in n free variables).
+
+The point is *certified* only if it is a strict local minimum of the minimax problem with
+all the constraints: converged, feasible (every constraint, not only the guessed ones), the
+pieces outside P not above tau, multipliers >= 0 (including those of the fixed variables'
+travel stops, from a gradient in the fixed directions), and the Hessian of the Lagrangian
+positive definite on the tangent space of the strongly active set (second-order
+sufficiency). Anything else returns None and the caller falls back to the full search.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+#: scalar pieces and constraints: x (list of n floats) -> (g (p floats), h (m floats)), or None
+#: where the function is undefined (e.g. the equal-thrust chart has no completion)
+ScalarPiecesFn = Callable[[list[float]], "tuple[Sequence[float], Sequence[float]] | None"]
+
+
+@dataclass(frozen=True)
+class KKTSettings:
+    """Tolerances of the warm Newton (x in rad)."""
+
+    step_rad: float = 1e-5  # finite-difference step
+    max_iter: int = 12
+    #: a Newton step this small: converged (the Hessian's forward mixed differences make the
+    #: convergence linear with a ratio ~1e-5, so the point is then within ~1e-10 rad)
+    tol_rad: float = 1e-5
+    max_step_rad: float = 0.2  # steps are scaled down to this (inf-norm)
+    far_rad: float = 0.35  # a candidate that moves farther than this from the start is dropped
+    feas_tol: float = 1e-9  # constraint, piece and multiplier slack
+    curvature_tol: float = 1e-7  # smallest reduced-Hessian eigenvalue (relative) for "strict"
+
+
+@dataclass(frozen=True)
+class ActiveSet:
+    """A guessed active set: pieces P (indices of g), constraints A (indices of h) held at 0,
+    and variables F fixed at their current value (travel stops; ``fixed_sign`` +1 for a lower
+    stop x_j >= lo, -1 for an upper stop x_j <= hi)."""
+
+    pieces: tuple[int, ...]
+    rows: tuple[int, ...]
+    fixed: tuple[int, ...] = ()
+    fixed_sign: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class KKTPoint:
+    x: list[float]
+    objective: float  # max_p g_p(x)
+    active: ActiveSet
+
+
+def _flat(out) -> list[float]:
+    return [*out[0], *out[1]]
+
+
+def _derivs(fn: ScalarPiecesFn, x: list[float], free: list[int], keep: list[int], h: float):
+    """Values at x (pieces then constraints, flat) and, for the flat indices ``keep`` only,
+    gradients D[k][i] and Hessians H[k][i][j] in the free variables; None where fn is undefined
+    at a stencil point."""
+    base = fn(x)
+    if base is None:
+        return None
+    v0 = _flat(base)
+    n = len(free)
+    plus, minus = [], []
+    for i in free:
+        xp, xm = list(x), list(x)
+        xp[i] += h
+        xm[i] -= h
+        fp, fm = fn(xp), fn(xm)
+        if fp is None or fm is None:
+            return None
+        plus.append(_flat(fp))
+        minus.append(_flat(fm))
+    inv_2h, inv_h2 = 0.5 / h, 1.0 / (h * h)
+    grads = [[(plus[i][k] - minus[i][k]) * inv_2h for i in range(n)] for k in keep]
+    hess = [[[0.0] * n for _ in range(n)] for _ in keep]
+    for t, k in enumerate(keep):
+        for i in range(n):
+            hess[t][i][i] = (plus[i][k] - 2.0 * v0[k] + minus[i][k]) * inv_h2
+    for i in range(n):
+        for j in range(i + 1, n):
+            xpp = list(x)
+            xpp[free[i]] += h
+            xpp[free[j]] += h
+            fpp = fn(xpp)
+            if fpp is None:
+                return None
+            both = _flat(fpp)
+            for t, k in enumerate(keep):  # forward mixed difference, O(h) accurate: fine for Newton
+                hess[t][i][j] = hess[t][j][i] = (both[k] - plus[i][k] - plus[j][k] + v0[k]) * inv_h2
+    return v0, grads, hess
+
+
+def _gradients(fn: ScalarPiecesFn, x: list[float], free: list[int], keep: list[int], h: float):
+    """Values at x (flat) and central-difference gradients D[k][i] of the kept items."""
+    base = fn(x)
+    if base is None:
+        return None
+    cols = _fixed_gradient(fn, x, free, keep, h)
+    return None if cols is None else (_flat(base), [list(g) for g in zip(*cols)] if cols else [[] for _ in keep])
+
+
+def _fixed_gradient(fn: ScalarPiecesFn, x: list[float], fixed: Sequence[int], keep: list[int], h: float):
+    """Central-difference gradients in the fixed variables, cols[j][t] for flat index keep[t]."""
+    cols = []
+    for j in fixed:
+        xp, xm = list(x), list(x)
+        xp[j] += h
+        xm[j] -= h
+        fp, fm = fn(xp), fn(xm)
+        if fp is None or fm is None:
+            return None
+        vp, vm = _flat(fp), _flat(fm)
+        cols.append([(vp[k] - vm[k]) / (2.0 * h) for k in keep])
+    return cols
+
+
+def _solve_small(a: list[list[float]], b: list[float]) -> list[float] | None:
+    """x with a x = b by Gaussian elimination with partial pivoting (a is modified); None when
+    singular or not finite. For the <= 8 x 8 KKT systems this beats a numpy call."""
+    m = len(b)
+    if m >= 5:  # numpy's LAPACK call (~20 us) wins from here
+        try:
+            x = np.linalg.solve(np.array(a), np.array(b)).tolist()
+        except np.linalg.LinAlgError:
+            return None
+        return x if all(math.isfinite(v) for v in x) else None
+    scale = max((abs(v) for row in a for v in row), default=0.0)
+    if not math.isfinite(scale) or scale == 0.0:
+        return None
+    for col in range(m):
+        piv = max(range(col, m), key=lambda r: abs(a[r][col]))
+        if abs(a[piv][col]) <= 1e-14 * scale:
+            return None
+        if piv != col:
+            a[col], a[piv] = a[piv], a[col]
+            b[col], b[piv] = b[piv], b[col]
+        rc, inv = a[col], 1.0 / a[col][col]
+        for r in range(col + 1, m):
+            f = a[r][col] * inv
+            if f != 0.0:
+                row = a[r]
+                for k in range(col, m):
+                    row[k] -= f * rc[k]
+                b[r] -= f * b[col]
+    x = [0.0] * m
+    for r in range(m - 1, -1, -1):
+        acc = b[r] - sum(a[r][k] * x[k] for k in range(r + 1, m))
+        x[r] = acc / a[r][r]
+    return x if all(math.isfinite(v) for v in x) else None
+
+
+def _lagrangian_parts(weights: list[float], grads, hess, n: int):
+    """Gradient (n) and Hessian (n x n, nested lists) of sum_k w_k f_k over the kept items
+    (w = lambda for pieces, -mu for constraints)."""
+    grad = [0.0] * n
+    hl = [[0.0] * n for _ in range(n)]
+    for w, vg, vh in zip(weights, grads, hess):
+        if w == 0.0:
+            continue
+        for i in range(n):
+            grad[i] += w * vg[i]
+            row, src = hl[i], vh[i]
+            for j in range(n):
+                row[j] += w * src[j]
+    return grad, hl
+
+
+def solve_active_set(fn: ScalarPiecesFn, x0: Sequence[float], act: ActiveSet,
+                     settings: KKTSettings = KKTSettings()) -> KKTPoint | None:
+    """Newton on the KKT system of ``act`` from x0; the certified point, or None."""
+    st = settings
+    x = [float(v) for v in x0]
+    first = fn(x)
+    if first is None:
+        return None
+    n_pieces = len(first[0])
+    keep = list(act.pieces) + [n_pieces + a for a in act.rows]  # flat indices of the active items
+    fixed = set(act.fixed)
+    free = [i for i in range(len(x)) if i not in fixed]
+    n, np_, na = len(free), len(act.pieces), len(act.rows)
+    if np_ == 0 or (np_ - 1) + na > n:
+        return None  # more equations than freedom: not a KKT system of this shape
+    if n and (np_ - 1) + na == n:
+        vertex = _solve_vertex(fn, x, free, act, keep, st)
+        if vertex is not None:
+            return vertex  # certified at a vertex without second derivatives
+    m = n + 1 + np_ + na
+    lam = [1.0 / np_] * np_
+    mu = [0.0] * na
+    tau = max(first[0][p] for p in act.pieces)
+    for _ in range(st.max_iter):
+        d = _derivs(fn, x, free, keep, st.step_rad)
+        if d is None:
+            return None
+        v0, grads, hess = d
+        grad_l, hess_l = _lagrangian_parts(lam + [-v for v in mu], grads, hess, n)
+        jac = [row + [0.0] * (m - n) for row in hess_l] + [[0.0] * m for _ in range(m - n)]
+        res = grad_l + [sum(lam) - 1.0] + [0.0] * (np_ + na)
+        for t in range(np_ + na):
+            col = n + 1 + t
+            sign = 1.0 if t < np_ else -1.0  # pieces enter grad L with +lambda, constraints with -mu
+            gk = grads[t]
+            for i in range(n):
+                jac[i][col] = sign * gk[i]
+                jac[col][i] = gk[i]
+            if t < np_:
+                jac[n][col], jac[col][n] = 1.0, -1.0
+                res[col] = v0[keep[t]] - tau
+            else:
+                res[col] = v0[keep[t]]
+        step = _solve_small(jac, [-v for v in res])
+        if step is None:
+            return None
+        big = max((abs(v) for v in step[:n]), default=0.0)
+        scale = min(1.0, st.max_step_rad / big) if big > 0.0 else 1.0
+        for k, i in enumerate(free):
+            x[i] += scale * step[k]
+        tau += scale * step[n]
+        lam = [v + scale * step[n + 1 + k] for k, v in enumerate(lam)]
+        mu = [v + scale * step[n + 1 + np_ + k] for k, v in enumerate(mu)]
+        if max(abs(a - b) for a, b in zip(x, x0)) > st.far_rad:
+            return None
+        if big * scale < st.tol_rad:
+            # the derivatives at the last iterate serve the certificate: the step was below
+            # tol_rad, and Newton's error after it is far smaller still
+            return _certify(fn, x, free, act, keep, lam, mu, grads, hess, st)
+    return None
+
+
+def _solve_vertex(fn: ScalarPiecesFn, x0: list[float], free: list[int], act: ActiveSet, keep: list[int],
+                  st: KKTSettings) -> KKTPoint | None:
+    """The vertex case: as many active equations (g_p = g_p0, h_a = 0) as free variables, so
+    the point solves those equations alone (Newton with a forward-difference Jacobian, n + 1
+    evaluations a step), and the multipliers follow from one linear system. Certified when all
+    of them are strictly positive (then the tangent space is {0}: no second-order test)."""
+    n, np_ = len(free), len(act.pieces)
+    x = list(x0)
+
+    def equations(v: list[float]) -> list[float]:
+        return [v[keep[t]] - v[keep[0]] for t in range(1, np_)] + [v[keep[t]] for t in range(np_, len(keep))]
+
+    h = st.step_rad
+    for _ in range(st.max_iter):
+        base = fn(x)
+        if base is None:
+            return None
+        e0 = equations(_flat(base))
+        cols = []
+        for i in free:
+            xp = list(x)
+            xp[i] += h
+            fp = fn(xp)
+            if fp is None:
+                return None
+            cols.append([(a - b) / h for a, b in zip(equations(_flat(fp)), e0)])
+        jac = [[cols[i][e] for i in range(n)] for e in range(n)]
+        step = _solve_small(jac, [-v for v in e0])
+        if step is None:
+            return None
+        big = max(abs(v) for v in step)
+        scale = min(1.0, st.max_step_rad / big) if big > 0.0 else 1.0
+        for k, i in enumerate(free):
+            x[i] += scale * step[k]
+        if max(abs(a - b) for a, b in zip(x, x0)) > st.far_rad:
+            return None
+        if big * scale < st.tol_rad:
+            break
+    else:
+        return None
+    got = _gradients(fn, x, free, keep, h)
+    if got is None:
+        return None
+    _v0, grads = got
+    # sum lambda_p grad g_p - sum mu_a grad h_a = 0 and sum lambda = 1: n + 1 equations, n + 1 unknowns
+    a = [[(grads[t][i] if t < np_ else -grads[t][i]) for t in range(len(keep))] for i in range(n)]
+    a.append([1.0] * np_ + [0.0] * (len(keep) - np_))
+    mult = _solve_small(a, [0.0] * n + [1.0])
+    if mult is None or min(mult) <= st.feas_tol:
+        return None
+    return _certify(fn, x, free, act, keep, mult[:np_], mult[np_:], grads, None, st)
+
+
+def _positive_on_tangent(hl: list[list[float]], rows: list[list[float]], n: int, rel_tol: float) -> bool:
+    """Whether the n x n Hessian hl is positive definite on the null space of ``rows``
+    (second-order sufficiency); closed forms for n <= 2, numpy beyond."""
+    size = max(1.0, max(abs(v) for row in hl for v in row))
+    thresh = rel_tol * size
+    if n == 1:
+        return bool(rows and any(abs(r[0]) > 1e-9 for r in rows)) or hl[0][0] > thresh
+    if n == 2:
+        strong = [r for r in rows if math.hypot(r[0], r[1]) > 1e-9 * max(1.0, math.hypot(r[0], r[1]))]
+        if not strong:  # the whole plane: both eigenvalues > thresh
+            tr, det = hl[0][0] + hl[1][1], hl[0][0] * hl[1][1] - hl[0][1] * hl[1][0]
+            disc = math.sqrt(max(tr * tr / 4.0 - det, 0.0))
+            return tr / 2.0 - disc > thresh
+        r0 = strong[0]
+        norm = math.hypot(r0[0], r0[1])
+        z = (-r0[1] / norm, r0[0] / norm)  # the tangent line of the first row
+        if any(abs(r[0] * z[0] + r[1] * z[1]) > 1e-9 * max(1.0, math.hypot(r[0], r[1])) for r in strong[1:]):
+            return True  # two independent rows: the tangent space is {0}
+        return (z[0] * (hl[0][0] * z[0] + hl[0][1] * z[1]) + z[1] * (hl[1][0] * z[0] + hl[1][1] * z[1])) > thresh
+    h = np.array(hl)
+    if rows:
+        _u, sv, vt = np.linalg.svd(np.array(rows))
+        rank = int(np.sum(sv > 1e-9 * max(1.0, float(sv.max()))))
+        z = vt[rank:].T
+    else:
+        z = np.eye(n)
+    return z.shape[1] == 0 or float(np.linalg.eigvalsh(z.T @ h @ z).min()) > thresh
+
+
+def _certify(fn: ScalarPiecesFn, x: list[float], free: list[int], act: ActiveSet, keep: list[int],
+             lam: list[float], mu: list[float], grads, hess, st: KKTSettings) -> KKTPoint | None:
+    """The KKTPoint at x if it is a strict local minimum (see the module docstring), else None."""
+    base = fn(x)
+    if base is None:
+        return None
+    g0, c0 = list(base[0]), list(base[1])
+    tol = st.feas_tol
+    obj = max(g0)
+    if not all(math.isfinite(v) for v in g0 + c0) or min(c0) < -tol:
+        return None
+    if any(g0[p] < obj - tol * max(1.0, abs(obj)) for p in act.pieces):  # an active piece fell below
+        return None
+    if min(lam) < -tol or (mu and min(mu) < -tol):
+        return None
+    weights = lam + [-v for v in mu]
+    if act.fixed:  # multipliers of the travel stops held fixed: d L / d x_j with the right sign
+        cols = _fixed_gradient(fn, x, act.fixed, keep, st.step_rad)
+        if cols is None:
+            return None
+        for col, sign in zip(cols, act.fixed_sign):
+            dl = sum(w * c for w, c in zip(weights, col))
+            if sign * dl < -tol * max(1.0, abs(dl)):
+                return None
+    n = len(free)
+    if n and hess is not None:
+        np_ = len(act.pieces)
+        strong = [t for t in range(np_) if lam[t] > tol]
+        rows = [[a - b for a, b in zip(grads[t], grads[strong[0]])] for t in strong[1:]]
+        rows += [grads[np_ + k] for k in range(len(mu)) if mu[k] > tol]
+        hl = _lagrangian_parts(weights, grads, hess, n)[1]
+        if not _positive_on_tangent(hl, rows, n, st.curvature_tol):
+            return None
+    return KKTPoint(x, obj, act)
