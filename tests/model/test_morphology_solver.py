@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 
 import numpy as np
 import pytest
@@ -150,22 +151,40 @@ def test_warm_start_next_to_the_answer_returns_it():
         assert math.isclose(warm.figures.power_w, cold.figures.power_w, rel_tol=1e-9)
 
 
-def test_warm_start_from_a_nearby_payload_is_valid_and_near_optimal():
-    """A warm start follows the previous answer's basin: near a payload where the optimum jumps
-    between basins (e.g. the diagonal at 15 cm) it may keep a local optimum, so only validity
-    and closeness are guaranteed here (docs/model.md)."""
-    used = 0
+def test_warm_start_after_a_5_mm_step_keeps_the_cold_answer_on_the_paper_grid():
+    """Online re-solve: the previous answer (payload 5 mm away) is continued by the warm path
+    in every grid case, and it is the cold answer (same C to 1e-6, same power to 1e-9)."""
     for case in paper_payload_cases(1.0):
         x, y = case.payload.pos_body_m
         cold = optimal_morphology(SPEC, case.payload)
-        nearby = optimal_morphology(SPEC, Payload(1.0, (x + 0.002, y - 0.001)))
+        nearby = optimal_morphology(SPEC, Payload(1.0, (x + 0.004, y - 0.003)))
         warm = optimal_morphology(SPEC, case.payload, warm_start=nearby.theta_rad)
-        used += warm.warm_started
+        assert warm.warm_started, (case.direction, case.distance_m)
         _assert_valid(SPEC, warm)
         assert warm.equal_thrust_reachable == cold.equal_thrust_reachable
-        assert warm.figures.efficiency >= cold.figures.efficiency - 1e-4
-        assert warm.figures.controllability == pytest.approx(cold.figures.controllability, rel=0.02)
-    assert used >= 3  # the local answer is kept at least where the optimum moved little
+        assert warm.figures.controllability >= cold.figures.controllability * (1 - 1e-6)
+        assert warm.figures.power_w <= cold.figures.power_w * (1 + 1e-9)
+
+
+@settings(max_examples=1500 if os.environ.get("BENCH_SOAK") == "1" else 60, deadline=None)
+@given(payloads, st.floats(0.0, 0.005), st.floats(-math.pi, math.pi))
+def test_warm_start_from_a_nearby_payload_is_valid_and_near_optimal(payload, step_m, direction):
+    """Warm from the answer for the payload moved by up to 5 mm: always valid, as efficient as
+    cold, and within the 0.1 % coarse-check margin of cold's C (it may keep the previous
+    basin's optimum where another basin has just overtaken it by less; docs/model.md)."""
+    x, y = payload.pos_body_m
+    prev = Payload(payload.mass_kg, (x + step_m * math.cos(direction), y + step_m * math.sin(direction)))
+    try:
+        cold = optimal_morphology(SPEC, payload)
+        nearby = optimal_morphology(SPEC, prev)
+    except InfeasiblePayload:
+        return
+    warm = optimal_morphology(SPEC, payload, warm_start=nearby.theta_rad)
+    _assert_valid(SPEC, warm)
+    assert warm.equal_thrust_reachable == cold.equal_thrust_reachable
+    assert warm.figures.efficiency >= cold.figures.efficiency * (1 - 1e-9)
+    if warm.equal_thrust_reachable:
+        assert warm.figures.controllability >= cold.figures.controllability * (1 - 1e-3)
 
 
 def test_warm_start_far_away_still_gives_a_valid_answer():

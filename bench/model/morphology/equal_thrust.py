@@ -46,10 +46,10 @@ def complete(target: np.ndarray, c1: np.ndarray, s1: np.ndarray, c2: np.ndarray,
     c = np.empty((4,) + nb2.shape)
     s = np.empty((4,) + nb2.shape)
     c[0], c[1], s[0], s[1] = c1, c2, s1, s2
-    with np.errstate(divide="ignore", invalid="ignore"):  # b = 0 gives inf * 0, fixed below
-        root = np.sqrt(np.maximum(1.0 / nb2 - 0.25, 0.0))
-        u3x = np.multiply(by, root, out=c[2])
-        u3y = np.multiply(bx, root, out=s[2])
+    # |b| < 1e-15: root ~ 1/|b| stays finite and b root ~ 1 as it should; b = 0 exactly is fixed below
+    root = np.sqrt(np.maximum(1.0 / np.maximum(nb2, 1e-30) - 0.25, 0.0))
+    u3x = np.multiply(by, root, out=c[2])
+    u3y = np.multiply(bx, root, out=s[2])
     u3x += 0.5 * bx
     np.subtract(0.5 * by, u3y, out=u3y)
     zero = nb2 == 0.0

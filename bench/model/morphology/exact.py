@@ -39,7 +39,7 @@ from bench.model.morphology import warm as warm_path
 from bench.model.morphology import equal_thrust as eq
 from bench.model.morphology.kernel import Problem, make_problem
 from bench.model.morphology.settings import ETA_REL_TOL, Counter, ExactSettings
-from bench.model.morphology.symmetry import Symmetry
+from bench.model.morphology.symmetry import Symmetry, near_stabilisers
 
 __all__ = ["ETA_REL_TOL", "ExactOutcome", "ExactSettings", "check_total_thrust", "solve"]
 
@@ -99,18 +99,33 @@ def _warm(prob: Problem, target: np.ndarray, reach_possible: bool, warm: np.ndar
     """(theta, reachable) from the warm path (``warm``), or None when it cannot vouch for an
     answer: a certified local optimum near the previous answer that a coarse chart grid does
     not beat by 0.1 % in C (reachable), or, where that grid holds no equal-thrust morphology,
-    a certified isolated maximum of eta below 1."""
-    coarse = None
+    a certified isolated maximum of eta below 1.
+
+    Near a symmetry axis of the body (or its centre) the optimum has a rival in the mirror
+    image basin with nearly the same C, which a coarse grid cannot rank; the warm path also
+    continues the images of its answer under the symmetries that move the payload by at most
+    ``st.rival_radius_m`` and keeps the best."""
+    rivals = near_stabilisers(prob.spec, prob.payload, st.rival_radius_m)
     if reach_possible:
         found = warm_path.reachable(prob, target, warm, st.kkt, count)
         coarse = _coarse_chart(prob, target, st, count)
         if found is not None:
+            for sym in rivals:
+                other = warm_path.reachable(prob, target, sym.apply_theta(found[0]), st.kkt, count)
+                if other is not None and other[1] > found[1]:
+                    found = other
             theta, c_warm = found
             return (theta, True) if float(coarse.max()) <= c_warm * (1.0 + 1e-3) else None
         if np.isfinite(coarse).any():  # equal thrust is reachable: only the cold search can say where
             return None
     found_eta = warm_path.unreachable(prob, warm, st.kkt, count)
-    if found_eta is None or math.sqrt(2.0) / found_eta[1] >= 1.0 - ETA_REL_TOL:
+    if found_eta is None:
+        return None
+    for sym in rivals:
+        other = warm_path.unreachable(prob, sym.apply_theta(found_eta[0]), st.kkt, count)
+        if other is not None and other[1] < found_eta[1]:
+            found_eta = other
+    if math.sqrt(2.0) / found_eta[1] >= 1.0 - ETA_REL_TOL:
         return None
     return found_eta[0], False
 

@@ -25,6 +25,9 @@ class ExactSettings:
     #: coarse chart grid that must not beat a warm answer by > 0.1 % (nor, for an unreachable
     #: warm answer, hold any equal-thrust morphology)
     warm_check_grid: int = 16
+    #: the warm path also continues its answer's mirror images under the symmetries that move
+    #: the payload by at most this (their basins' C are then too close for the coarse grid)
+    rival_radius_m: float = 0.02
     theta_grid: int = 7  # points per axis of the 4-D grid (unreachable case)
     theta_starts: int = 3  # SLSQP starts from the best feasible grid points
     polish: PolishSettings = field(default_factory=PolishSettings)

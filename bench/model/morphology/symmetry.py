@@ -88,6 +88,23 @@ def stabiliser(spec: VehicleSpec, payload: Payload, tol_m: float = 1e-12) -> tup
     return tuple(out)
 
 
+def near_stabilisers(spec: VehicleSpec, payload: Payload, radius_m: float) -> tuple[Symmetry, ...]:
+    """The symmetries that move the payload by more than 0 but at most ``radius_m``: those whose
+    image of an optimum is a rival basin of nearly the same C (exact twins when the payload
+    sits on the symmetry's axis, a slightly better or worse optimum just off it)."""
+    if payload.mass_kg == 0:
+        return ()
+    px, py = (float(v) for v in payload.pos_body_m)
+    flips_ok = travel_symmetric(spec)
+    out = []
+    for s in D4:
+        (a, b), (c, d) = s.r.tolist()
+        moved = math.hypot(a * px + b * py - px, c * px + d * py - py)
+        if (flips_ok or not s.flip) and 1e-12 < moved <= radius_m:
+            out.append(s)
+    return tuple(out)
+
+
 def mapped_payload(sym: Symmetry, payload: Payload) -> Payload:
     """The payload moved by a symmetry."""
     x, y = sym.apply_point(np.asarray(payload.pos_body_m, dtype=float))
