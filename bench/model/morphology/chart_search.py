@@ -4,8 +4,8 @@ On the equal-thrust set eta = 1, so C (eq 9) is the objective: a grid over the c
 best separated local maxima (mirror images skipped), two shrinking local grids refine them, and
 the active-set Newton polish (``active_set``) solves the KKT conditions of max(g13, g24) with
 its active travel / spacing constraints. Where the chart is ill-conditioned the search repeats
-in the (theta_3, theta_4) chart (the half-turned problem). ``reachable_warm`` is the local
-search from a previous answer.
+in the (theta_3, theta_4) chart (the half-turned problem). The polish tries the warm path's
+scalar active-set search (``warm.reachable``) first, the batched polish where it cannot certify.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bench.model.morphology import equal_thrust as eq
+from bench.model.morphology import warm as warm_path
 from bench.model.morphology.active_set import polish
 from bench.model.morphology.kernel import (
     _CX,
@@ -194,7 +195,7 @@ def _is_image(a: np.ndarray, b: np.ndarray, target: np.ndarray, syms: tuple[Symm
 
 def _chart_search(prob: Problem, target: np.ndarray, syms: tuple[Symmetry, ...], st: ExactSettings,
                   count: Counter) -> tuple[np.ndarray, float, bool] | None:
-    """(best chart point (2,), its C, certified), or None when no grid point is valid."""
+    """(best morphology (4,), its C, certified), or None when no grid point is valid."""
     lo, hi = prob.k.theta_min_rad, prob.k.theta_max_rad
     n = st.chart_grid
     g = np.linspace(lo, hi, n)
@@ -216,7 +217,15 @@ def _chart_search(prob: Problem, target: np.ndarray, syms: tuple[Symmetry, ...],
     results = []
     for xi, ci in zip(x, best):
         if ci >= top * (1.0 - st.polish_window):  # only candidates that can still win after the polish
-            results.append(polish_chart(prob, target, xi, float(ci), st, count))
+            theta = chart_theta(target, xi)
+            # the scalar active-set search first (~0.5 ms when it certifies), the batched
+            # polish over many active sets where it cannot
+            found = warm_path.reachable(prob, target, theta, st.kkt, count)
+            if found is not None:
+                results.append((found[0], found[1], True))
+                continue
+            y, c, ok = polish_chart(prob, target, xi, float(ci), st, count)
+            results.append((chart_theta(target, y), c, ok))
     return max(results, key=lambda r: (r[2], r[1]))
 
 
@@ -230,35 +239,17 @@ def reachable_cold(prob: Problem, target: np.ndarray, syms: tuple[Symmetry, ...]
     (payload at -p), and the better answer is kept, certified first.
     """
     found = _chart_search(prob, target, syms, st, count)
-    best = None if found is None else (chart_theta(target, found[0]), found[1], found[2])
-    if best is None or not best[2]:
+    if found is None:
+        # no valid point on the grid: the set is empty or a sliver between grid points, which
+        # the other chart's grid would sample no better; the eta search finds slivers (exact.solve)
+        return None
+    best = found
+    if not best[2]:
         p = prob.payload
         turned = make_problem(prob.spec, Payload(p.mass_kg, (-p.pos_body_m[0], -p.pos_body_m[1])))
         other = _chart_search(turned, -target, stabiliser(turned.spec, turned.payload), st, count)
         if other is not None:
-            cand = (HALF_TURN.apply_theta(chart_theta(-target, other[0])), other[1], other[2])
-            if best is None or (cand[2], cand[1]) > (best[2], best[1]):
+            cand = (HALF_TURN.apply_theta(other[0]), other[1], other[2])
+            if (cand[2], cand[1]) > (best[2], best[1]):
                 best = cand
-    return None if best is None else best[0]
-
-
-def reachable_warm(prob: Problem, target: np.ndarray, warm: np.ndarray, st: ExactSettings,
-                   count: Counter) -> np.ndarray | None:
-    """Local search around a previous answer: the polish straight from its (theta_1, theta_2)
-    with a wider active-set neighbourhood (the optimum moved with the payload). A certified
-    chart point, or None (the cold path then runs): also None when a coarse chart grid finds a
-    clearly better point, i.e. the previous answer's basin no longer holds the optimum."""
-    c0 = float(chart_score(prob, target, warm[:1], warm[1:2])[0])
-    count.n += 1
-    if not np.isfinite(c0):
-        return None
-    # no widened retry: a warm start that does not certify at once goes straight to the cold path
-    wide = dataclasses.replace(st, retry_widen=1.0, polish=dataclasses.replace(st.polish, near_rad=st.warm_near_rad))
-    y, c_warm, certified = polish_chart(prob, target, np.asarray(warm[:2], float), c0, wide, count)
-    if not certified:
-        return None
-    lo, hi = prob.k.theta_min_rad, prob.k.theta_max_rad
-    g = np.linspace(lo, hi, st.warm_check_grid)
-    coarse = chart_score(prob, target, np.repeat(g, len(g)), np.tile(g, len(g)))
-    count.n += 1
-    return None if float(coarse.max()) > c_warm * (1.0 + 1e-3) else y
+    return best[0]

@@ -17,6 +17,7 @@ from scipy.optimize import minimize
 from bench.model.geometry import PIVOT_SIGNS
 from bench.model.morphology.active_set import derivatives
 from bench.model.morphology.kernel import Problem, evaluate_batch, evaluate_cs, spacing_min_sq
+from bench.model.morphology.scalar import eta_fn
 from bench.model.morphology.settings import ETA_REL_TOL, Counter, ExactSettings
 from bench.model.morphology.symmetry import Symmetry
 
@@ -74,34 +75,68 @@ def _batched_gradient(fn, h: float = 1e-6):
     return at
 
 
+def _scalar_gradient(fn, on_miss=lambda: None, h: float = 1e-6):
+    """Values and central-difference Jacobians of a scalar pieces function at x (4,) (nine
+    plain-float evaluations, ~3x cheaper than one batched numpy call), memoised; ``on_miss``
+    runs before each new evaluation (a budget may raise there)."""
+    cache: dict[bytes, tuple] = {}
+
+    def at(x: np.ndarray):
+        key = x.tobytes()
+        if key not in cache:
+            on_miss()
+            if len(cache) > 8:
+                cache.clear()
+            pts = [x.tolist()]
+            for i in range(4):
+                for sign in (1.0, -1.0):
+                    p = x.tolist()
+                    p[i] += sign * h
+                    pts.append(p)
+            vals = [fn(p) for p in pts]
+            if any(v is None for v in vals):  # D13 parallel to D24: no hover solution here
+                nan = np.full((1, 4), np.nan)
+                cache[key] = (np.array([np.nan]), nan, np.full(16, np.nan), np.full((16, 4), np.nan))
+            else:
+                g = np.array([v[0] for v in vals]).T  # (pieces, 9)
+                c = np.array([v[1] for v in vals]).T  # (rows, 9)
+                cache[key] = (g[:, 0], (g[:, 1::2] - g[:, 2::2]) / (2 * h), c[:, 0], (c[:, 1::2] - c[:, 2::2]) / (2 * h))
+        return cache[key]
+
+    return at
+
+
 class _BudgetSpent(Exception):
     """Raised inside SLSQP's callbacks once a start has used its evaluations."""
 
 
 def _eta_slsqp(prob: Problem, x0: np.ndarray, count: Counter, budget: int = 30) -> tuple[np.ndarray, float, bool]:
-    """SLSQP on min phi (max eta) from x0 with at most ``budget`` batched evaluations (SLSQP's
+    """SLSQP on min phi (max eta) from x0 with at most ``budget`` gradient evaluations (SLSQP's
     line search can stall for hundreds near a kink of the thrust clip); (theta, phi, feasible),
     the best feasible point seen when the budget runs out."""
     lo, hi = prob.k.theta_min_rad, prob.k.theta_max_rad
-    fn = _eta_fn(prob)
+    fn = eta_fn(prob)
     used = [0]
     best: list = [None, math.inf]
 
-    def counted(x: np.ndarray):
+    def counted(x: list[float]):
+        out = fn(x)
+        if out is not None and min(out[1]) >= -1e-9 and out[0][0] < best[1]:
+            best[0], best[1] = np.array(x), float(out[0][0])
+        return out
+
+    def spend() -> None:
         if used[0] >= budget:
             raise _BudgetSpent
         used[0] += 1
         count.n += 1
-        g, c = fn(x)
-        if np.all(c[:, 0] >= -1e-9) and g[0, 0] < best[1]:
-            best[0], best[1] = x[0].copy(), float(g[0, 0])
-        return g, c
 
-    at = _batched_gradient(counted)
+    at = _scalar_gradient(counted, spend)
+
     try:
         minimize(lambda x: at(x)[0][0], x0, jac=lambda x: at(x)[1][0], method="SLSQP", bounds=[(lo, hi)] * 4,
                  constraints=[{"type": "ineq", "fun": lambda x: at(x)[2][8:], "jac": lambda x: at(x)[3][8:]}],
-                 options={"ftol": 1e-12, "maxiter": 100})
+                 options={"ftol": 1e-10, "maxiter": 100})
     except _BudgetSpent:
         pass
     if best[0] is None:

@@ -79,7 +79,7 @@ def solve(prob: Problem, syms: tuple[Symmetry, ...], warm_start: np.ndarray | No
     theta = chart_search.reachable_cold(prob, target, syms, st, count) if reach_possible else None
     if theta is not None:
         return ExactOutcome(theta, True, count.n, False)
-    found = eta_search.eta_max(prob, eta_search.grid_starts(prob, syms, st, count), count)
+    found, certified = _eta_cold(prob, syms, st, count)
     if found is None:
         raise InfeasiblePayload(_infeasible_reason(prob))
     theta, phi_star = found
@@ -89,9 +89,25 @@ def solve(prob: Problem, syms: tuple[Symmetry, ...], warm_start: np.ndarray | No
             y, _c, _ok = chart_search.polish_chart(prob, target, theta[:2], c0, st, count)
             return ExactOutcome(chart_search.chart_theta(target, y), True, count.n, False)
         return ExactOutcome(theta, True, count.n, False)
-    if not eta_search.isolated(prob, theta, count):
+    if not certified and not eta_search.isolated(prob, theta, count):
         theta = eta_search.c_on_eta_set(prob, theta, phi_star, count)
     return ExactOutcome(theta, False, count.n, False)
+
+
+def _eta_cold(prob: Problem, syms: tuple[Symmetry, ...], st: ExactSettings,
+              count: Counter) -> tuple[tuple[np.ndarray, float] | None, bool]:
+    """((theta, phi) maximising eta from the 4-D grid's starts, or None; certified).
+
+    SLSQP from each start (``eta_search.eta_max``), then the scalar active-set search
+    (``warm.unreachable``) from the best: where it certifies a strict local maximum, that point
+    is the (isolated) answer, exact to Newton's precision, and needs no isolation test."""
+    found = eta_search.eta_max(prob, eta_search.grid_starts(prob, syms, st, count), count)
+    if found is None:
+        return None, False
+    polished = warm_path.unreachable(prob, found[0], st.kkt, count)
+    if polished is not None and polished[1] <= found[1] * (1.0 + 1e-12):
+        return polished, True
+    return found, False
 
 
 def _warm(prob: Problem, target: np.ndarray, reach_possible: bool, warm: np.ndarray, st: ExactSettings,

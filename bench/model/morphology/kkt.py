@@ -30,7 +30,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -71,6 +71,19 @@ class KKTPoint:
     x: list[float]
     objective: float  # max_p g_p(x)
     active: ActiveSet
+
+
+@dataclass
+class Attempt:
+    """What one active set's solve found: the certified point, or why not (for the next guess)."""
+
+    point: KKTPoint | None = None
+    x: list[float] | None = None  # the converged iterate (None: Newton failed or diverged)
+    violated: list[tuple[float, int]] = field(default_factory=list)  # (h value < 0, row), worst first
+    above: list[tuple[float, int]] = field(default_factory=list)  # (-excess, piece) outside P above tau
+    #: items with a negative multiplier, most negative first: (multiplier, kind, index), kind
+    #: "piece" (index into P's pieces), "row" (constraint index) or "fix" (variable)
+    negative: list[tuple[float, str, int]] = field(default_factory=list)
 
 
 def _flat(out) -> list[float]:
@@ -194,22 +207,28 @@ def _lagrangian_parts(weights: list[float], grads, hess, n: int):
 def solve_active_set(fn: ScalarPiecesFn, x0: Sequence[float], act: ActiveSet,
                      settings: KKTSettings = KKTSettings()) -> KKTPoint | None:
     """Newton on the KKT system of ``act`` from x0; the certified point, or None."""
+    return attempt(fn, x0, act, settings).point
+
+
+def attempt(fn: ScalarPiecesFn, x0: Sequence[float], act: ActiveSet,
+            settings: KKTSettings = KKTSettings()) -> Attempt:
+    """Newton on the KKT system of ``act`` from x0, with the certificate's diagnostics."""
     st = settings
     x = [float(v) for v in x0]
     first = fn(x)
     if first is None:
-        return None
+        return Attempt()
     n_pieces = len(first[0])
     keep = list(act.pieces) + [n_pieces + a for a in act.rows]  # flat indices of the active items
     fixed = set(act.fixed)
     free = [i for i in range(len(x)) if i not in fixed]
     n, np_, na = len(free), len(act.pieces), len(act.rows)
     if np_ == 0 or (np_ - 1) + na > n:
-        return None  # more equations than freedom: not a KKT system of this shape
+        return Attempt()  # more equations than freedom: not a KKT system of this shape
     if n and (np_ - 1) + na == n:
         vertex = _solve_vertex(fn, x, free, act, keep, st)
         if vertex is not None:
-            return vertex  # certified at a vertex without second derivatives
+            return vertex  # a vertex: no second derivatives needed
     m = n + 1 + np_ + na
     lam = [1.0 / np_] * np_
     mu = [0.0] * na
@@ -217,7 +236,7 @@ def solve_active_set(fn: ScalarPiecesFn, x0: Sequence[float], act: ActiveSet,
     for _ in range(st.max_iter):
         d = _derivs(fn, x, free, keep, st.step_rad)
         if d is None:
-            return None
+            return Attempt()
         v0, grads, hess = d
         grad_l, hess_l = _lagrangian_parts(lam + [-v for v in mu], grads, hess, n)
         jac = [row + [0.0] * (m - n) for row in hess_l] + [[0.0] * m for _ in range(m - n)]
@@ -236,7 +255,7 @@ def solve_active_set(fn: ScalarPiecesFn, x0: Sequence[float], act: ActiveSet,
                 res[col] = v0[keep[t]]
         step = _solve_small(jac, [-v for v in res])
         if step is None:
-            return None
+            return Attempt()
         big = max((abs(v) for v in step[:n]), default=0.0)
         scale = min(1.0, st.max_step_rad / big) if big > 0.0 else 1.0
         for k, i in enumerate(free):
@@ -245,20 +264,21 @@ def solve_active_set(fn: ScalarPiecesFn, x0: Sequence[float], act: ActiveSet,
         lam = [v + scale * step[n + 1 + k] for k, v in enumerate(lam)]
         mu = [v + scale * step[n + 1 + np_ + k] for k, v in enumerate(mu)]
         if max(abs(a - b) for a, b in zip(x, x0)) > st.far_rad:
-            return None
+            return Attempt()
         if big * scale < st.tol_rad:
             # the derivatives at the last iterate serve the certificate: the step was below
             # tol_rad, and Newton's error after it is far smaller still
             return _certify(fn, x, free, act, keep, lam, mu, grads, hess, st)
-    return None
+    return Attempt()
 
 
 def _solve_vertex(fn: ScalarPiecesFn, x0: list[float], free: list[int], act: ActiveSet, keep: list[int],
-                  st: KKTSettings) -> KKTPoint | None:
+                  st: KKTSettings) -> Attempt | None:
     """The vertex case: as many active equations (g_p = g_p0, h_a = 0) as free variables, so
     the point solves those equations alone (Newton with a forward-difference Jacobian, n + 1
     evaluations a step), and the multipliers follow from one linear system. Certified when all
-    of them are strictly positive (then the tangent space is {0}: no second-order test)."""
+    of them are strictly positive (then the tangent space is {0}: no second-order test); None
+    when the equations do not converge or a multiplier is zero (the Newton path then runs)."""
     n, np_ = len(free), len(act.pieces)
     x = list(x0)
 
@@ -301,9 +321,12 @@ def _solve_vertex(fn: ScalarPiecesFn, x0: list[float], free: list[int], act: Act
     a = [[(grads[t][i] if t < np_ else -grads[t][i]) for t in range(len(keep))] for i in range(n)]
     a.append([1.0] * np_ + [0.0] * (len(keep) - np_))
     mult = _solve_small(a, [0.0] * n + [1.0])
-    if mult is None or min(mult) <= st.feas_tol:
+    if mult is None:
         return None
-    return _certify(fn, x, free, act, keep, mult[:np_], mult[np_:], grads, None, st)
+    out = _certify(fn, x, free, act, keep, mult[:np_], mult[np_:], grads, None, st)
+    if out.point is not None and min(mult) <= st.feas_tol:
+        return None  # a zero multiplier: not strict to first order, the Newton path decides
+    return out
 
 
 def _positive_on_tangent(hl: list[list[float]], rows: list[list[float]], n: int, rel_tol: float) -> bool:
@@ -336,29 +359,34 @@ def _positive_on_tangent(hl: list[list[float]], rows: list[list[float]], n: int,
 
 
 def _certify(fn: ScalarPiecesFn, x: list[float], free: list[int], act: ActiveSet, keep: list[int],
-             lam: list[float], mu: list[float], grads, hess, st: KKTSettings) -> KKTPoint | None:
-    """The KKTPoint at x if it is a strict local minimum (see the module docstring), else None."""
+             lam: list[float], mu: list[float], grads, hess, st: KKTSettings) -> Attempt:
+    """The Attempt at the converged x: certified if it is a strict local minimum (see the module
+    docstring), else with what failed (violated rows, pieces above tau, negative multipliers)."""
     base = fn(x)
     if base is None:
-        return None
+        return Attempt()
     g0, c0 = list(base[0]), list(base[1])
+    if not all(math.isfinite(v) for v in g0 + c0):
+        return Attempt()
     tol = st.feas_tol
-    obj = max(g0)
-    if not all(math.isfinite(v) for v in g0 + c0) or min(c0) < -tol:
-        return None
-    if any(g0[p] < obj - tol * max(1.0, abs(obj)) for p in act.pieces):  # an active piece fell below
-        return None
-    if min(lam) < -tol or (mu and min(mu) < -tol):
-        return None
+    tau = max(g0[p] for p in act.pieces)
+    out = Attempt(x=list(x))
+    out.violated = sorted((v, a) for a, v in enumerate(c0) if v < -tol)
+    out.above = sorted((tau - v, q) for q, v in enumerate(g0) if q not in act.pieces and v > tau + tol * max(1.0, abs(tau)))
+    negative = [(v, "piece", t) for t, v in enumerate(lam) if v < -tol]
+    negative += [(v, "row", a) for v, a in zip(mu, act.rows) if v < -tol]
     weights = lam + [-v for v in mu]
     if act.fixed:  # multipliers of the travel stops held fixed: d L / d x_j with the right sign
         cols = _fixed_gradient(fn, x, act.fixed, keep, st.step_rad)
         if cols is None:
-            return None
-        for col, sign in zip(cols, act.fixed_sign):
-            dl = sum(w * c for w, c in zip(weights, col))
-            if sign * dl < -tol * max(1.0, abs(dl)):
-                return None
+            return Attempt()
+        for col, sign, var in zip(cols, act.fixed_sign, act.fixed):
+            dl = sign * sum(w * c for w, c in zip(weights, col))
+            if dl < -tol * max(1.0, abs(dl)):
+                negative.append((dl, "fix", var))
+    out.negative = sorted(negative)
+    if out.violated or out.above or out.negative:
+        return out
     n = len(free)
     if n and hess is not None:
         np_ = len(act.pieces)
@@ -367,5 +395,62 @@ def _certify(fn: ScalarPiecesFn, x: list[float], free: list[int], act: ActiveSet
         rows += [grads[np_ + k] for k in range(len(mu)) if mu[k] > tol]
         hl = _lagrangian_parts(weights, grads, hess, n)[1]
         if not _positive_on_tangent(hl, rows, n, st.curvature_tol):
+            return out  # a saddle or a flat direction: no strict local minimum here
+    out.point = KKTPoint(list(x), max(g0), act)
+    return out
+
+
+def active_set_search(fn: ScalarPiecesFn, x0: Sequence[float], act: ActiveSet, row_stop, bounds: tuple[float, float],
+                      settings: KKTSettings = KKTSettings(), budget: int = 6) -> KKTPoint | None:
+    """A primal active-set method around ``attempt``: from the guess ``act``, solve; if the point
+    violates a constraint, add the worst one (a travel row becomes a fixed variable via
+    ``row_stop(row) -> (var, sign) | None``); else if a piece outside P rises above tau, add it;
+    else if a multiplier is negative, release that item; restart from the last iterate, at most
+    ``budget`` solves. The certified point, or None."""
+    lo, hi = bounds
+    x = [float(v) for v in x0]
+    seen = set()
+    for _ in range(budget):
+        if act in seen:
             return None
-    return KKTPoint(x, obj, act)
+        seen.add(act)
+        start = list(x)
+        for var, sign in zip(act.fixed, act.fixed_sign):
+            start[var] = lo if sign > 0 else hi
+        res = attempt(fn, start, act, settings)
+        if res.point is not None:
+            return res.point
+        if res.x is None:
+            return None
+        x = [min(max(v, lo), hi) for v in res.x]
+        if res.violated:
+            act = _with_row(act, res.violated[0][1], row_stop)
+        elif res.above:
+            act = replace(act, pieces=tuple(sorted(act.pieces + (res.above[0][1],))))
+        elif res.negative:
+            _v, kind, idx = res.negative[0]
+            act = _without(act, kind, idx)
+        else:
+            return None  # a KKT point that is not a strict minimum
+        if act is None:
+            return None
+    return None
+
+
+def _with_row(act: ActiveSet, row: int, row_stop) -> ActiveSet:
+    stop = row_stop(row)
+    if stop is not None:
+        var, sign = stop
+        return replace(act, fixed=act.fixed + (var,), fixed_sign=act.fixed_sign + (sign,))
+    return replace(act, rows=act.rows + (row,))
+
+
+def _without(act: ActiveSet, kind: str, idx: int) -> ActiveSet | None:
+    if kind == "piece":
+        if len(act.pieces) <= 1:
+            return None
+        return replace(act, pieces=tuple(p for t, p in enumerate(act.pieces) if t != idx))
+    if kind == "row":
+        return replace(act, rows=tuple(a for a in act.rows if a != idx))
+    keep = [(v, sg) for v, sg in zip(act.fixed, act.fixed_sign) if v != idx]
+    return replace(act, fixed=tuple(v for v, _ in keep), fixed_sign=tuple(sg for _, sg in keep))

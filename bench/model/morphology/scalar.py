@@ -5,9 +5,10 @@ It computes exactly what ``kernel.evaluate_cs`` computes (and so what
 the rotor spacings), for one theta at a time, written out term by term with the constants read
 from the same linear map of the features (1, cos theta_i, sin theta_i, cos 2theta_i, sin 2theta_i). A numpy call costs
 ~5-10 us of fixed overhead and one batched evaluation ~0.1-0.2 ms however few points it holds;
-this one costs ~15-30 us, which is what a step of an iterative method that looks at a handful
-of morphologies per step (eq (10)'s central differences) wants. Batches of hundreds of points
-stay on ``kernel``.
+this one costs ~5-10 us, which is what a step of an iterative method that looks at a handful
+of morphologies per step (eq (10)'s central differences, the warm path's Newton, SLSQP's
+gradients) wants. Batches of hundreds of points stay on ``kernel``. ``chart_fn`` and
+``eta_fn`` are the solvers' objective pieces and constraints in this form.
 
 Angles in rad, lengths in m, forces in N; ``tests/model/test_morphology_scalar.py`` checks it
 against ``metrics.evaluate``.
@@ -19,7 +20,8 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from bench.model.morphology.kernel import _CX, _CY, _D13X, _JXX, _JXY, _JYY, Problem
+from bench.model.morphology.kernel import _CX, _CY, _D13X, _JXX, _JXY, _JYY, Problem, spacing_min_sq
+from bench.model.morphology.kkt import ScalarPiecesFn
 
 @dataclass(frozen=True)
 class ScalarProblem:
@@ -138,3 +140,70 @@ def evaluate_one(sp: ScalarProblem, t1: float, t2: float, t3: float, t4: float) 
 
 _NAN = math.nan
 _SINGULAR = ScalarFigures(_NAN, _NAN, _NAN, 0.0, math.inf, math.inf, (_NAN,) * 4, _NAN, _NAN, _NAN)
+
+
+def chart_fn(prob: Problem, target: tuple[float, float], scale: float) -> ScalarPiecesFn:
+    """Scalar twin of ``chart_search._chart_fn``: (g13, g24) / scale and 9 (+4 spacing)
+    constraints >= 0 at a chart point (theta_1, theta_2); None where no completion exists."""
+    sp = scalar_problem(prob)
+    lo, hi = prob.k.theta_min_rad, prob.k.theta_max_rad
+    cmin, smin = math.cos(hi), math.sin(lo)
+    smin2 = spacing_min_sq(prob)
+    tx, ty = target
+    inv = 1.0 / scale
+
+    def fn(x: list[float]):
+        arms = complete_one(tx, ty, x[0], x[1])
+        if arms is None:
+            return None
+        c1, c2, c3, c4, s1, s2, s3, s4, nb2 = arms
+        core = hover_core(sp, c1, c2, c3, c4, s1, s2, s3, s4)
+        if core is None:
+            return None
+        h = [x[0] - lo, hi - x[0], x[1] - lo, hi - x[1], 4.0 - nb2, c3 - cmin, s3 - smin, c4 - cmin, s4 - smin]
+        if smin2 is not None:
+            h += [(v - smin2) / smin2 for v in core.spacing_sq_m2]
+        return (core.g13 * inv, core.g24 * inv), h
+
+    return fn
+
+
+def complete_one(tx: float, ty: float, t1: float, t2: float):
+    """Scalar ``equal_thrust.complete``: (c1, c2, c3, c4, s1, s2, s3, s4, |b|^2) of the
+    equal-thrust morphology at chart point (t1, t2), or None where no completion exists."""
+    c1, s1, c2, s2 = math.cos(t1), math.sin(t1), math.cos(t2), math.sin(t2)
+    bx, by = tx - c1 + c2, ty - s1 - s2  # u3 + u4
+    nb2 = bx * bx + by * by
+    if not 0.0 < nb2 < 4.0:
+        return None
+    root = math.sqrt(1.0 / nb2 - 0.25)
+    u3x, u3y = 0.5 * bx + by * root, 0.5 * by - bx * root
+    return c1, c2, -u3x, bx - u3x, s1, s2, -u3y, u3y - by, nb2
+
+
+def eta_fn(prob: Problem) -> ScalarPiecesFn:
+    """Scalar twin of ``eta_search._eta_fn``: phi = sqrt(2)/eta and the travel (8), thrust (4)
+    and spacing (4) constraints >= 0 at theta (4,)."""
+    sp = scalar_problem(prob)
+    lo, hi = prob.k.theta_min_rad, prob.k.theta_max_rad
+    cap = 2.0 * prob.k.max_thrust_n / prob.weight_n
+    a_lo, a_hi = max(0.0, 1.0 - cap), min(1.0, cap)
+    smin2 = spacing_min_sq(prob)
+
+    inv = None if smin2 is None else 1.0 / smin2
+    cos, sin = math.cos, math.sin
+
+    def fn(x: list[float]):
+        t1, t2, t3, t4 = x
+        core = hover_core(sp, cos(t1), cos(t2), cos(t3), cos(t4), sin(t1), sin(t2), sin(t3), sin(t4))
+        if core is None:
+            return None
+        a, b = core.alpha, core.beta
+        h = [t1 - lo, t2 - lo, t3 - lo, t4 - lo, hi - t1, hi - t2, hi - t3, hi - t4,
+             a - a_lo, a_hi - a, b - a_lo, a_hi - b]
+        if inv is not None:
+            q1, q2, q3, q4 = core.spacing_sq_m2
+            h += [q1 * inv - 1.0, q2 * inv - 1.0, q3 * inv - 1.0, q4 * inv - 1.0]
+        return (power_sum(a, b),), h
+
+    return fn

@@ -26,8 +26,8 @@ from collections.abc import Iterator
 import numpy as np
 
 from bench.model.morphology.kernel import Problem, make_problem, spacing_min_sq
-from bench.model.morphology.kkt import ActiveSet, KKTSettings, ScalarPiecesFn, solve_active_set
-from bench.model.morphology.scalar import hover_core, power_sum, scalar_problem
+from bench.model.morphology.kkt import ActiveSet, KKTSettings, ScalarPiecesFn, active_set_search
+from bench.model.morphology.scalar import chart_fn, complete_one, eta_fn, hover_core, scalar_problem
 from bench.model.morphology.settings import Counter
 from bench.model.morphology.symmetry import HALF_TURN
 from bench.model.vehicle import Payload
@@ -42,8 +42,10 @@ SPACING_TOL = 1e-6
 MAYBE_STOP_RAD = 0.12
 MAYBE_SPACING = 0.08
 MAYBE_THRUST = 0.02
-#: active sets tried before giving up (the cold search then runs)
-MAX_CANDIDATES = 12
+#: first guesses tried, and solves of the active-set search from each, before giving up
+#: (the cold search then runs)
+MAX_CANDIDATES = 8
+ACTIVE_SET_BUDGET = 5
 
 
 def _counted(fn: ScalarPiecesFn, count: Counter) -> ScalarPiecesFn:
@@ -52,67 +54,6 @@ def _counted(fn: ScalarPiecesFn, count: Counter) -> ScalarPiecesFn:
         return fn(x)
 
     return wrapped
-
-
-def chart_fn(prob: Problem, target: tuple[float, float], scale: float) -> ScalarPiecesFn:
-    """Scalar twin of ``chart_search._chart_fn``: (g13, g24) / scale and 9 (+4 spacing)
-    constraints >= 0 at a chart point (theta_1, theta_2); None where no completion exists."""
-    sp = scalar_problem(prob)
-    lo, hi = prob.k.theta_min_rad, prob.k.theta_max_rad
-    cmin, smin = math.cos(hi), math.sin(lo)
-    smin2 = spacing_min_sq(prob)
-    tx, ty = target
-    inv = 1.0 / scale
-
-    def fn(x: list[float]):
-        arms = complete_one(tx, ty, x[0], x[1])
-        if arms is None:
-            return None
-        c1, c2, c3, c4, s1, s2, s3, s4, nb2 = arms
-        core = hover_core(sp, c1, c2, c3, c4, s1, s2, s3, s4)
-        if core is None:
-            return None
-        h = [x[0] - lo, hi - x[0], x[1] - lo, hi - x[1], 4.0 - nb2, c3 - cmin, s3 - smin, c4 - cmin, s4 - smin]
-        if smin2 is not None:
-            h += [(v - smin2) / smin2 for v in core.spacing_sq_m2]
-        return (core.g13 * inv, core.g24 * inv), h
-
-    return fn
-
-
-def complete_one(tx: float, ty: float, t1: float, t2: float):
-    """Scalar ``equal_thrust.complete``: (c1, c2, c3, c4, s1, s2, s3, s4, |b|^2) of the
-    equal-thrust morphology at chart point (t1, t2), or None where no completion exists."""
-    c1, s1, c2, s2 = math.cos(t1), math.sin(t1), math.cos(t2), math.sin(t2)
-    bx, by = tx - c1 + c2, ty - s1 - s2  # u3 + u4
-    nb2 = bx * bx + by * by
-    if not 0.0 < nb2 < 4.0:
-        return None
-    root = math.sqrt(1.0 / nb2 - 0.25)
-    u3x, u3y = 0.5 * bx + by * root, 0.5 * by - bx * root
-    return c1, c2, -u3x, bx - u3x, s1, s2, -u3y, u3y - by, nb2
-
-
-def eta_fn(prob: Problem) -> ScalarPiecesFn:
-    """Scalar twin of ``eta_search._eta_fn``: phi = sqrt(2)/eta and the travel (8), thrust (4)
-    and spacing (4) constraints >= 0 at theta (4,)."""
-    sp = scalar_problem(prob)
-    lo, hi = prob.k.theta_min_rad, prob.k.theta_max_rad
-    cap = 2.0 * prob.k.max_thrust_n / prob.weight_n
-    a_lo, a_hi = max(0.0, 1.0 - cap), min(1.0, cap)
-    smin2 = spacing_min_sq(prob)
-
-    def fn(x: list[float]):
-        core = hover_core(sp, *(math.cos(v) for v in x), *(math.sin(v) for v in x))
-        if core is None:
-            return None
-        a, b = core.alpha, core.beta
-        h = [v - lo for v in x] + [hi - v for v in x] + [a - a_lo, a_hi - a, b - a_lo, a_hi - b]
-        if smin2 is not None:
-            h += [(v - smin2) / smin2 for v in core.spacing_sq_m2]
-        return (power_sum(a, b),), h
-
-    return fn
 
 
 #: an item of the previous answer's active set: ("fix", variable, +1 lower / -1 upper stop)
@@ -161,16 +102,25 @@ def _candidates(exact: list[Item], maybe: list[Item], piece_orders: list[tuple[i
 
 
 def _first_certified(fn: ScalarPiecesFn, x0: list[float], cands: Iterator[ActiveSet], st: KKTSettings,
-                     lo: float, hi: float):
-    """The first candidate whose Newton solve certifies (its fixed variables put on their stop)."""
-    for act in itertools.islice(cands, MAX_CANDIDATES):
-        start = list(x0)
-        for var, sign in zip(act.fixed, act.fixed_sign):
-            start[var] = lo if sign > 0 else hi
-        point = solve_active_set(fn, start, act, st)
+                     lo: float, hi: float, row_stop, max_candidates: int | None = None):
+    """The first certified point of the active-set search from each candidate guess in turn."""
+    for act in itertools.islice(cands, MAX_CANDIDATES if max_candidates is None else max_candidates):
+        point = active_set_search(fn, x0, act, row_stop, (lo, hi), st, budget=ACTIVE_SET_BUDGET)
         if point is not None:
             return point
     return None
+
+
+def _chart_row_stop(row: int) -> tuple[int, float] | None:
+    """Chart rows 0-3 are the travel of theta_1, theta_2 (x_j >= lo, x_j <= hi)."""
+    return (row // 2, 1.0 if row % 2 == 0 else -1.0) if row < 4 else None
+
+
+def _theta_row_stop(row: int) -> tuple[int, float] | None:
+    """4-D rows 0-3 are theta_i >= lo, rows 4-7 theta_i <= hi."""
+    if row < 4:
+        return row, 1.0
+    return (row - 4, -1.0) if row < 8 else None
 
 
 def _chart_pair_norm(theta: np.ndarray, pair: tuple[int, int]) -> float:
@@ -228,7 +178,7 @@ def reachable(prob: Problem, target: np.ndarray, warm: np.ndarray, st: KKTSettin
     # pin the point, the kink shape has too many equations and is skipped at no cost
     orders = [(0, 1), (top,), (other,)]
     x0 = [float(cwarm[0]), float(cwarm[1])]
-    point = _first_certified(fn, x0, _candidates(exact, maybe, orders, 2), st, lo, hi)
+    point = _first_certified(fn, x0, _candidates(exact, maybe, orders, 2), st, lo, hi, _chart_row_stop)
     if point is None:
         return None
     c1, c2, c3, c4, s1, s2, s3, s4, _nb2 = complete_one(tx, ty, point.x[0], point.x[1])
@@ -238,7 +188,8 @@ def reachable(prob: Problem, target: np.ndarray, warm: np.ndarray, st: KKTSettin
     return theta, 1.0 / math.sqrt(point.objective * scale)
 
 
-def unreachable(prob: Problem, warm: np.ndarray, st: KKTSettings, count: Counter) -> tuple[np.ndarray, float] | None:
+def unreachable(prob: Problem, warm: np.ndarray, st: KKTSettings, count: Counter,
+                max_candidates: int | None = None) -> tuple[np.ndarray, float] | None:
     """(theta (4,), phi) of a certified strict local maximum of eta near ``warm`` (so an
     isolated one: no C stage needed), or None."""
     lo, hi = prob.k.theta_min_rad, prob.k.theta_max_rad
@@ -250,7 +201,8 @@ def unreachable(prob: Problem, warm: np.ndarray, st: KKTSettings, count: Counter
     exact, near = _items(prob, np.array(x0), lambda arm, sign: ("fix", arm, sign), 12)
     near += [(abs(base[1][8 + k]), ("row", 8 + k, 0.0)) for k in range(4) if abs(base[1][8 + k]) <= MAYBE_THRUST]
     maybe = [item for _d, item in sorted(near)]
-    point = _first_certified(fn, x0, _candidates(exact, maybe, [(0,)], 4), st, lo, hi)
+    point = _first_certified(fn, x0, _candidates(exact, maybe, [(0,)], 4), st, lo, hi, _theta_row_stop,
+                             max_candidates)
     if point is None:
         return None
     return np.array(point.x), point.objective
