@@ -138,7 +138,7 @@ def spec_constants(spec: VehicleSpec) -> SpecConstants:
     )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # identity equality and hash: per-problem caches key on it
 class Problem:
     """One optimisation problem: a vehicle carrying a payload (validated by the caller)."""
 

@@ -48,9 +48,12 @@ class KKTSettings:
     #: a Newton step this small: converged (the Hessian's forward mixed differences make the
     #: convergence linear with a ratio ~1e-5, so the point is then within ~1e-10 rad)
     tol_rad: float = 1e-5
+    #: or converged when the quadratic contraction predicts the next step below this
+    predict_tol_rad: float = 1e-8
     max_step_rad: float = 0.2  # steps are scaled down to this (inf-norm)
     far_rad: float = 0.35  # a candidate that moves farther than this from the start is dropped
     feas_tol: float = 1e-9  # constraint, piece and multiplier slack
+    residual_tol: float = 1e-7  # what an active (held) constraint may read after the last step
     curvature_tol: float = 1e-7  # smallest reduced-Hessian eigenvalue (relative) for "strict"
 
 
@@ -157,7 +160,9 @@ def _solve_small(a: list[list[float]], b: list[float]) -> list[float] | None:
     """x with a x = b by Gaussian elimination with partial pivoting (a is modified); None when
     singular or not finite. For the <= 8 x 8 KKT systems this beats a numpy call."""
     m = len(b)
-    if m >= 5:  # numpy's LAPACK call (~20 us) wins from here
+    if m == 0:
+        return []
+    if m >= 5:  # numpy's LAPACK call (~20 us with the conversions) wins from here
         try:
             x = np.linalg.solve(np.array(a), np.array(b)).tolist()
         except np.linalg.LinAlgError:
@@ -229,10 +234,14 @@ def attempt(fn: ScalarPiecesFn, x0: Sequence[float], act: ActiveSet,
         vertex = _solve_vertex(fn, x, free, act, keep, st)
         if vertex is not None:
             return vertex  # a vertex: no second derivatives needed
-    m = n + 1 + np_ + na
+    # the equality-constrained Newton (SQP) step: with lambda_p0 = 1 - sum of the others and
+    # tau = g_p0 eliminated, the unknowns are x, lambda_p (p in P minus p0) and mu_A:
+    #   [H_L   D^T] [dx ]   [grad L          ]      D = rows grad(g_p - g_p0) and grad h_a
+    #   [D     0  ] [dnu] = -[g_p - g_p0; h_a]
+    m = n + (np_ - 1) + na
     lam = [1.0 / np_] * np_
     mu = [0.0] * na
-    tau = max(first[0][p] for p in act.pieces)
+    prev = None
     for _ in range(st.max_iter):
         d = _derivs(fn, x, free, keep, st.step_rad)
         if d is None:
@@ -240,19 +249,21 @@ def attempt(fn: ScalarPiecesFn, x0: Sequence[float], act: ActiveSet,
         v0, grads, hess = d
         grad_l, hess_l = _lagrangian_parts(lam + [-v for v in mu], grads, hess, n)
         jac = [row + [0.0] * (m - n) for row in hess_l] + [[0.0] * m for _ in range(m - n)]
-        res = grad_l + [sum(lam) - 1.0] + [0.0] * (np_ + na)
-        for t in range(np_ + na):
-            col = n + 1 + t
-            sign = 1.0 if t < np_ else -1.0  # pieces enter grad L with +lambda, constraints with -mu
-            gk = grads[t]
+        res = grad_l + [0.0] * (m - n)
+        g_base = grads[0]
+        for t in range(1, np_ + na):  # constraint rows of D: piece differences, then the rows
+            col = n + t - 1
+            if t < np_:
+                gk = [a - b for a, b in zip(grads[t], g_base)]
+                res[col] = v0[keep[t]] - v0[keep[0]]
+                sign = 1.0  # lambda_p enters grad L with +, through g_p - g_p0
+            else:
+                gk = grads[t]
+                res[col] = v0[keep[t]]
+                sign = -1.0  # mu_a enters grad L with -
             for i in range(n):
                 jac[i][col] = sign * gk[i]
                 jac[col][i] = gk[i]
-            if t < np_:
-                jac[n][col], jac[col][n] = 1.0, -1.0
-                res[col] = v0[keep[t]] - tau
-            else:
-                res[col] = v0[keep[t]]
         step = _solve_small(jac, [-v for v in res])
         if step is None:
             return Attempt()
@@ -260,16 +271,25 @@ def attempt(fn: ScalarPiecesFn, x0: Sequence[float], act: ActiveSet,
         scale = min(1.0, st.max_step_rad / big) if big > 0.0 else 1.0
         for k, i in enumerate(free):
             x[i] += scale * step[k]
-        tau += scale * step[n]
-        lam = [v + scale * step[n + 1 + k] for k, v in enumerate(lam)]
-        mu = [v + scale * step[n + 1 + np_ + k] for k, v in enumerate(mu)]
+        others = [v + scale * step[n + k] for k, v in enumerate(lam[1:])]
+        lam = [1.0 - sum(others)] + others
+        mu = [v + scale * step[n + np_ - 1 + k] for k, v in enumerate(mu)]
         if max(abs(a - b) for a, b in zip(x, x0)) > st.far_rad:
             return Attempt()
-        if big * scale < st.tol_rad:
-            # the derivatives at the last iterate serve the certificate: the step was below
-            # tol_rad, and Newton's error after it is far smaller still
+        if _converged(big * scale, prev, st):
+            # the derivatives at the last iterate serve the certificate: the step was small,
+            # and Newton's error after it far smaller still
             return _certify(fn, x, free, act, keep, lam, mu, grads, hess, st)
+        prev = big * scale
     return Attempt()
+
+
+def _converged(step: float, prev: float | None, st: KKTSettings) -> bool:
+    """A step below tol_rad, or one that Newton's quadratic contraction (estimated from the
+    last two steps: next ~ step^3 / prev^2) says leaves the point within predict_tol_rad."""
+    if step < st.tol_rad:
+        return True
+    return prev is not None and step < 1e-3 and step**3 < st.predict_tol_rad * prev * prev
 
 
 def _solve_vertex(fn: ScalarPiecesFn, x0: list[float], free: list[int], act: ActiveSet, keep: list[int],
@@ -286,6 +306,7 @@ def _solve_vertex(fn: ScalarPiecesFn, x0: list[float], free: list[int], act: Act
         return [v[keep[t]] - v[keep[0]] for t in range(1, np_)] + [v[keep[t]] for t in range(np_, len(keep))]
 
     h = st.step_rad
+    prev = None
     for _ in range(st.max_iter):
         base = fn(x)
         if base is None:
@@ -309,8 +330,9 @@ def _solve_vertex(fn: ScalarPiecesFn, x0: list[float], free: list[int], act: Act
             x[i] += scale * step[k]
         if max(abs(a - b) for a, b in zip(x, x0)) > st.far_rad:
             return None
-        if big * scale < st.tol_rad:
+        if _converged(big * scale, prev, st):
             break
+        prev = big * scale
     else:
         return None
     got = _gradients(fn, x, free, keep, h)
@@ -371,7 +393,8 @@ def _certify(fn: ScalarPiecesFn, x: list[float], free: list[int], act: ActiveSet
     tol = st.feas_tol
     tau = max(g0[p] for p in act.pieces)
     out = Attempt(x=list(x))
-    out.violated = sorted((v, a) for a, v in enumerate(c0) if v < -tol)
+    held = set(act.rows)  # held at 0 by Newton: a residual of its last step is not a violation
+    out.violated = sorted((v, a) for a, v in enumerate(c0) if v < (-st.residual_tol if a in held else -tol))
     out.above = sorted((tau - v, q) for q, v in enumerate(g0) if q not in act.pieces and v > tau + tol * max(1.0, abs(tau)))
     negative = [(v, "piece", t) for t, v in enumerate(lam) if v < -tol]
     negative += [(v, "row", a) for v, a in zip(mu, act.rows) if v < -tol]
@@ -437,7 +460,9 @@ def active_set_search(fn: ScalarPiecesFn, x0: Sequence[float], act: ActiveSet, r
     return None
 
 
-def _with_row(act: ActiveSet, row: int, row_stop) -> ActiveSet:
+def _with_row(act: ActiveSet, row: int, row_stop) -> ActiveSet | None:
+    if row in act.rows:
+        return None  # violated although held: Newton did not really converge
     stop = row_stop(row)
     if stop is not None:
         var, sign = stop

@@ -16,6 +16,7 @@ against ``metrics.evaluate``.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -62,6 +63,7 @@ class ScalarFigures(NamedTuple):
         return (h * self.alpha, h * self.beta, h * (1.0 - self.alpha), h * (1.0 - self.beta))
 
 
+@functools.lru_cache(maxsize=16)  # a Problem hashes by identity; the warm path asks several times
 def scalar_problem(prob: Problem) -> ScalarProblem:
     """The float constants of ``prob``, read from its linear map (so both kernels agree)."""
     w = prob.lin_map

@@ -15,6 +15,7 @@ from bench.model.morphology.symmetry import canonical_with_twins, stabiliser
 from bench.model.vehicle import Payload, VehicleSpec
 
 METHODS = ("exact", "paper")
+_DEFAULT_EXACT = exact.ExactSettings()  # frozen: shared by every call without options
 
 
 def optimal_morphology(spec: VehicleSpec, payload: Payload, *, method: str = "exact",
@@ -30,7 +31,7 @@ def optimal_morphology(spec: VehicleSpec, payload: Payload, *, method: str = "ex
     prob = make_problem(spec, payload)
     syms = stabiliser(spec, payload)
     if method == "exact":
-        settings = exact.ExactSettings(**solver_options)
+        settings = exact.ExactSettings(**solver_options) if solver_options else _DEFAULT_EXACT
         warm = None if warm_start is None else validate_theta(spec, warm_start, check_spacing=False)
         t0 = time.perf_counter()
         out = exact.solve(prob, syms, warm, settings)

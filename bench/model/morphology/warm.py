@@ -133,11 +133,18 @@ def _chart_pair_norm(theta: np.ndarray, pair: tuple[int, int]) -> float:
 def _items(prob: Problem, theta: np.ndarray, stop_item, spacing_row: int) -> tuple[list[Item], list[tuple[float, Item]]]:
     """The warm answer's active items (exact) and nearly active ones (distance, item): stops via
     ``stop_item(arm, sign)``, contacts as rows ``spacing_row + pair``."""
-    exact = [stop_item(a, s) for a, s, _d in _stops(prob, theta, STOP_TOL_RAD)]
-    exact += [("row", spacing_row + k, 0.0) for k, _g in _close_pairs(prob, theta, SPACING_TOL)]
-    near = [(d, stop_item(a, s)) for a, s, d in _stops(prob, theta, MAYBE_STOP_RAD) if d > STOP_TOL_RAD]
-    near += [(abs(g), ("row", spacing_row + k, 0.0)) for k, g in _close_pairs(prob, theta, MAYBE_SPACING)
-             if abs(g) > SPACING_TOL]
+    exact: list[Item] = []
+    near: list[tuple[float, Item]] = []
+    for arm, sign, dist in _stops(prob, theta, MAYBE_STOP_RAD):
+        if dist <= STOP_TOL_RAD:
+            exact.append(stop_item(arm, sign))
+        else:
+            near.append((dist, stop_item(arm, sign)))
+    for pair, gap in _close_pairs(prob, theta, MAYBE_SPACING):
+        if abs(gap) <= SPACING_TOL:
+            exact.append(("row", spacing_row + pair, 0.0))
+        else:
+            near.append((abs(gap), ("row", spacing_row + pair, 0.0)))
     return exact, near
 
 
