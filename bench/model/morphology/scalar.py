@@ -74,48 +74,38 @@ def scalar_problem(prob: Problem) -> ScalarProblem:
                          total_mass_kg=prob.total_mass_kg, weight_n=prob.weight_n)
 
 
-class HoverCore(NamedTuple):
-    """The quantities every scalar figure is built from (see ``hover_core``)."""
-
-    alpha: float
-    beta: float
-    g13: float
-    g24: float
-    spacing_sq_m2: tuple[float, float, float, float]
-    cog_x_m: float
-    cog_y_m: float
-
-
 def hover_core(sp: ScalarProblem, c1: float, c2: float, c3: float, c4: float,
-               s1: float, s2: float, s3: float, s4: float) -> HoverCore | None:
-    """Hover split, squared row norms and spacings from the arms' cos/sin (None when D13 is
-    parallel to D24: no hover solution; numpy's kernel gives nan / inf there)."""
-    d, l = sp.width_m, sp.arm_m
+               s1: float, s2: float, s3: float, s4: float):
+    """(alpha, beta, g13, g24, spacing_sq (4-tuple, m^2), cog_x_m, cog_y_m) from the arms'
+    cos/sin: the hover split (f1 = alpha F/2, f3 = (1 - alpha) F/2, eq 4-6), the squared row
+    norms of dF/dalpha (eq 8) and the squared neighbour distances. None when D13 is parallel
+    to D24 (no hover solution; numpy's kernel gives nan / inf there). A plain tuple: this runs
+    ~10^4 times a solve."""
+    d, l, gain = sp.width_m, sp.arm_m, sp.cog_gain_m
     ax, ay = d + l * (c1 + c3), d + l * (s1 + s3)  # D13 = r1 - r3, eq (1)
     bx, by = -d - l * (c2 + c4), d + l * (s2 + s4)  # D24 = r2 - r4
-    cx = sp.cog_gain_m * (c1 - c2 - c3 + c4) + sp.cog0_x_m  # CoG, eq (13)
-    cy = sp.cog_gain_m * (s1 + s2 - s3 - s4) + sp.cog0_y_m
-    big_c = (c1 * c1 - s1 * s1) + (c2 * c2 - s2 * s2) + (c3 * c3 - s3 * s3) + (c4 * c4 - s4 * s4)  # sum cos 2t
-    big_s_alt = 2.0 * (c1 * s1 - c2 * s2 + c3 * s3 - c4 * s4)  # sum sigma_i sin 2t_i
-    m = sp.total_mass_kg
-    jxx = sp.j0_xx - sp.half_i_end * big_c + sp.lin * (s1 + s2 + s3 + s4) - m * cy * cy  # about the CoG
-    jyy = sp.j0_yy + sp.half_i_end * big_c + sp.lin * (c1 + c2 + c3 + c4) - m * cx * cx
-    jxy = (sp.j0_xy - sp.lin_xy * ((c1 + s1) - (c2 + s2) + (c3 + s3) - (c4 + s4))
-           - sp.half_i_end * big_s_alt + m * cx * cy)
     det = ax * by - bx * ay
     if det == 0.0:
         return None
+    cx = gain * (c1 - c2 - c3 + c4) + sp.cog0_x_m  # CoG, eq (13)
+    cy = gain * (s1 + s2 - s3 - s4) + sp.cog0_y_m
+    big_c = (c1 * c1 - s1 * s1) + (c2 * c2 - s2 * s2) + (c3 * c3 - s3 * s3) + (c4 * c4 - s4 * s4)  # sum cos 2t
+    big_s_alt = 2.0 * (c1 * s1 - c2 * s2 + c3 * s3 - c4 * s4)  # sum sigma_i sin 2t_i
+    m, half, lin = sp.total_mass_kg, sp.half_i_end, sp.lin
+    jxx = sp.j0_xx - half * big_c + lin * (s1 + s2 + s3 + s4) - m * cy * cy  # about the CoG
+    jyy = sp.j0_yy + half * big_c + lin * (c1 + c2 + c3 + c4) - m * cx * cx
+    jxy = (sp.j0_xy - sp.lin_xy * ((c1 + s1) - (c2 + s2) + (c3 + s3) - (c4 + s4)) - half * big_s_alt
+           + m * cx * cy)
     det2 = det * det
-    n13 = (bx * jxx + by * jxy) ** 2 + (bx * jxy + by * jyy) ** 2  # eq (8), times det^2
-    n24 = (ax * jxx + ay * jxy) ** 2 + (ax * jxy + ay * jyy) ** 2
+    p13, q13 = bx * jxx + by * jxy, bx * jxy + by * jyy  # eq (8), times det
+    p24, q24 = ax * jxx + ay * jxy, ax * jxy + ay * jyy
     hx, hy = 2.0 * cx - l * (c4 - c3), 2.0 * cy + d + l * (s3 + s4)  # 2 CoG - r3 - r4
-    alpha = (by * hx - bx * hy) / det  # eq (4-6), hover
-    beta = (ax * hy - ay * hx) / det
-    sp_sq = ((d + l * (c1 + c2)) ** 2 + (l * (s2 - s1)) ** 2,  # r2 - r1
-             (l * (c2 - c3)) ** 2 + (d + l * (s2 + s3)) ** 2,  # r3 - r2
-             (d + l * (c3 + c4)) ** 2 + (l * (s3 - s4)) ** 2,  # r4 - r3
-             (l * (c1 - c4)) ** 2 + (d + l * (s1 + s4)) ** 2)  # r1 - r4
-    return HoverCore(alpha, beta, n13 / det2, n24 / det2, sp_sq, cx, cy)
+    e1, e2, e3, e4 = d + l * (c1 + c2), l * (c2 - c3), d + l * (c3 + c4), l * (c1 - c4)
+    f1, f2, f3, f4 = l * (s2 - s1), d + l * (s2 + s3), l * (s3 - s4), d + l * (s1 + s4)
+    return ((by * hx - bx * hy) / det, (ax * hy - ay * hx) / det,  # eq (4-6), hover
+            (p13 * p13 + q13 * q13) / det2, (p24 * p24 + q24 * q24) / det2,
+            (e1 * e1 + f1 * f1, e2 * e2 + f2 * f2, e3 * e3 + f3 * f3, e4 * e4 + f4 * f4),  # 1-2, 2-3, 3-4, 4-1
+            cx, cy)
 
 
 def power_sum(alpha: float, beta: float) -> float:
@@ -131,13 +121,11 @@ def evaluate_one(sp: ScalarProblem, t1: float, t2: float, t3: float, t4: float) 
                       math.sin(t1), math.sin(t2), math.sin(t3), math.sin(t4))
     if core is None:
         return _SINGULAR._replace(weight_n=sp.weight_n)
-    alpha, beta = core.alpha, core.beta
+    alpha, beta, g13, g24, spacing, cx, cy = core
     total = max(alpha, 0.0) + max(beta, 0.0) + max(1.0 - alpha, 0.0) + max(1.0 - beta, 0.0)
-    return ScalarFigures(alpha=alpha, beta=beta,
-                         efficiency=total * math.sqrt(total) / (2.0 * power_sum(alpha, beta)),  # eq (7)
-                         controllability=1.0 / math.sqrt(max(core.g13, core.g24)),  # eq (9)
-                         g13=core.g13, g24=core.g24, spacing_sq_m2=core.spacing_sq_m2,
-                         cog_x_m=core.cog_x_m, cog_y_m=core.cog_y_m, weight_n=sp.weight_n)
+    return ScalarFigures(alpha, beta, total * math.sqrt(total) / (2.0 * power_sum(alpha, beta)),  # eq (7)
+                         1.0 / math.sqrt(max(g13, g24)),  # eq (9)
+                         g13, g24, spacing, cx, cy, sp.weight_n)
 
 
 _NAN = math.nan
@@ -164,8 +152,8 @@ def chart_fn(prob: Problem, target: tuple[float, float], scale: float) -> Scalar
             return None
         h = [x[0] - lo, hi - x[0], x[1] - lo, hi - x[1], 4.0 - nb2, c3 - cmin, s3 - smin, c4 - cmin, s4 - smin]
         if smin2 is not None:
-            h += [(v - smin2) / smin2 for v in core.spacing_sq_m2]
-        return (core.g13 * inv, core.g24 * inv), h
+            h += [(v - smin2) / smin2 for v in core[4]]
+        return (core[2] * inv, core[3] * inv), h
 
     return fn
 
@@ -200,11 +188,11 @@ def eta_fn(prob: Problem) -> ScalarPiecesFn:
         core = hover_core(sp, cos(t1), cos(t2), cos(t3), cos(t4), sin(t1), sin(t2), sin(t3), sin(t4))
         if core is None:
             return None
-        a, b = core.alpha, core.beta
+        a, b = core[0], core[1]
         h = [t1 - lo, t2 - lo, t3 - lo, t4 - lo, hi - t1, hi - t2, hi - t3, hi - t4,
              a - a_lo, a_hi - a, b - a_lo, a_hi - b]
         if inv is not None:
-            q1, q2, q3, q4 = core.spacing_sq_m2
+            q1, q2, q3, q4 = core[4]
             h += [q1 * inv - 1.0, q2 * inv - 1.0, q3 * inv - 1.0, q4 * inv - 1.0]
         return (power_sum(a, b),), h
 

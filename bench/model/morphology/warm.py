@@ -82,7 +82,7 @@ def _close_pairs(prob: Problem, theta: np.ndarray, rel_tol: float) -> list[tuple
     core = hover_core(scalar_problem(prob), *np.cos(theta).tolist(), *np.sin(theta).tolist())
     if core is None:
         return []
-    return [(k, (v - smin2) / smin2) for k, v in enumerate(core.spacing_sq_m2) if abs(v - smin2) <= rel_tol * smin2]
+    return [(k, (v - smin2) / smin2) for k, v in enumerate(core[4]) if abs(v - smin2) <= rel_tol * smin2]
 
 
 def _candidates(exact: list[Item], maybe: list[Item], piece_orders: list[tuple[int, ...]],
