@@ -75,10 +75,12 @@ def _batched_gradient(fn, h: float = 1e-6):
     return at
 
 
-def _scalar_gradient(fn, on_miss=lambda: None, h: float = 1e-6):
-    """Values and central-difference Jacobians of a scalar pieces function at x (4,) (nine
-    plain-float evaluations, ~3x cheaper than one batched numpy call), memoised; ``on_miss``
-    runs before each new evaluation (a budget may raise there)."""
+def _scalar_gradient(fn, rows: int, on_miss=lambda: None, h: float = 1e-6):
+    """Values and forward-difference Jacobians of a scalar pieces function at x (4,) (five
+    plain-float evaluations, ~5x cheaper than one batched numpy call), memoised; ``on_miss``
+    runs before each new evaluation (a budget may raise there). Forward differences (error
+    ~1e-6) are enough: SLSQP only has to reach the optimum's basin and neighbourhood, the
+    scalar Newton then certifies and finishes it (``exact._eta_cold``)."""
     cache: dict[bytes, tuple] = {}
 
     def at(x: np.ndarray):
@@ -87,20 +89,20 @@ def _scalar_gradient(fn, on_miss=lambda: None, h: float = 1e-6):
             on_miss()
             if len(cache) > 8:
                 cache.clear()
-            pts = [x.tolist()]
+            base = x.tolist()
+            pts = [base]
             for i in range(4):
-                for sign in (1.0, -1.0):
-                    p = x.tolist()
-                    p[i] += sign * h
-                    pts.append(p)
+                p = list(base)
+                p[i] += h
+                pts.append(p)
             vals = [fn(p) for p in pts]
             if any(v is None for v in vals):  # D13 parallel to D24: no hover solution here
-                nan = np.full((1, 4), np.nan)
-                cache[key] = (np.array([np.nan]), nan, np.full(16, np.nan), np.full((16, 4), np.nan))
+                cache[key] = (np.array([np.nan]), np.full((1, 4), np.nan), np.full(rows, np.nan),
+                              np.full((rows, 4), np.nan))
             else:
-                g = np.array([v[0] for v in vals]).T  # (pieces, 9)
-                c = np.array([v[1] for v in vals]).T  # (rows, 9)
-                cache[key] = (g[:, 0], (g[:, 1::2] - g[:, 2::2]) / (2 * h), c[:, 0], (c[:, 1::2] - c[:, 2::2]) / (2 * h))
+                g = np.array([v[0] for v in vals]).T  # (pieces, 5)
+                c = np.array([v[1] for v in vals]).T  # (rows, 5)
+                cache[key] = (g[:, 0], (g[:, 1:] - g[:, :1]) / h, c[:, 0], (c[:, 1:] - c[:, :1]) / h)
         return cache[key]
 
     return at
@@ -131,7 +133,7 @@ def _eta_slsqp(prob: Problem, x0: np.ndarray, count: Counter, budget: int = 30) 
         used[0] += 1
         count.n += 1
 
-    at = _scalar_gradient(counted, spend)
+    at = _scalar_gradient(counted, 12 if spacing_min_sq(prob) is None else 16, spend)
 
     try:
         minimize(lambda x: at(x)[0][0], x0, jac=lambda x: at(x)[1][0], method="SLSQP", bounds=[(lo, hi)] * 4,
