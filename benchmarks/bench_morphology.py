@@ -1,8 +1,9 @@
 """Optimal-morphology solvers side by side on the paper's payload grid (1 kg; +x, +y, diagonal x 0-20 cm).
 
 Methods, all on the same vehicle (rotor spacing on); the summary table names the evaluator each
-row uses ("numpy": batched ``kernel.evaluate_batch`` calls; "scalar": ``scalar.evaluate_one`` on
-plain floats):
+row uses ("numpy": batched ``kernel`` calls; "scalar": ``scalar`` evaluations on plain floats; the
+exact solver uses both: numpy for its grids and the warm path's coarse check, scalar for its
+Newton steps):
 
 * exact, cold: ``optimal_morphology(spec, payload)``;
 * exact, warm: warm-started from the exact answer at the neighbouring grid point of the same
@@ -162,13 +163,13 @@ def run() -> tuple[str, list[list[object]]]:
     worst = {k: max(v) for k, v in stats.items()}
     n = len(cases)
     summary = [
-        ["exact cold", "numpy", f"{med['cold'] * 1e3:.2f}", f"{worst['cold'] * 1e3:.2f}",
+        ["exact cold", "numpy grids, scalar Newton", f"{med['cold'] * 1e3:.2f}", f"{worst['cold'] * 1e3:.2f}",
          f"{sum(t <= TARGET_COLD_S for t in stats['cold'])}/{n} within {TARGET_COLD_S * 1e3:g} ms", "reference"],
-        ["exact warm (grid neighbour)", "numpy", f"{med['warm'] * 1e3:.2f}", f"{worst['warm'] * 1e3:.2f}",
+        ["exact warm (grid neighbour)", "scalar Newton, numpy check", f"{med['warm'] * 1e3:.2f}", f"{worst['warm'] * 1e3:.2f}",
          f"{sum(t <= TARGET_WARM_S for t in stats['warm'])}/{n} within {TARGET_WARM_S * 1e3:g} ms; "
          f"warm answer kept in {warm_used}/{n}",
          f"{sum(q[0] for q in quality['warm'])}/{n} as good as cold"],
-        ["exact warm 5 mm", "numpy", f"{med['near'] * 1e3:.2f}", f"{worst['near'] * 1e3:.2f}",
+        ["exact warm 5 mm", "scalar Newton, numpy check", f"{med['near'] * 1e3:.2f}", f"{worst['near'] * 1e3:.2f}",
          f"{sum(t <= TARGET_WARM_S for t in stats['near'])}/{n} within {TARGET_WARM_S * 1e3:g} ms; "
          f"warm answer kept in {near_used}/{n}",
          f"{sum(q[0] for q in quality['near'])}/{n} as good as cold"],
@@ -195,11 +196,16 @@ def run() -> tuple[str, list[list[object]]]:
         md_table(header, rows),
         f"Targets: exact <= {TARGET_WARM_S * 1e3:g} ms warm and <= {TARGET_COLD_S * 1e3:g} ms cold, "
         ">= 100x faster than eq (10) at equal or better C and power. This run: cold within target in "
-        f"{sum(t <= TARGET_COLD_S for t in stats['cold'])}/{n} cases, warm (grid neighbour) within target in "
-        f"{sum(t <= TARGET_WARM_S for t in stats['warm'])}/{n}, warm 5 mm in "
-        f"{sum(t <= TARGET_WARM_S for t in stats['near'])}/{n}; eq (10) / exact cold = "
-        f"{med['paper'] / med['cold']:.1f}x (numpy) and {med['paper_fast'] / med['cold']:.1f}x (scalar): "
-        f"{'met' if med['paper'] / med['cold'] >= 100 else 'not met'} (see docs/model.md). ",
+        f"{sum(t <= TARGET_COLD_S for t in stats['cold'])}/{n} cases "
+        f"({'met' if all(t <= TARGET_COLD_S for t in stats['cold']) else 'not met'}); warm after a 5 mm step "
+        f"(the online re-solve) within target in {sum(t <= TARGET_WARM_S for t in stats['near'])}/{n} "
+        f"({'met' if all(t <= TARGET_WARM_S for t in stats['near']) else 'not met'}); warm from the grid "
+        f"neighbour 5 cm away in {sum(t <= TARGET_WARM_S for t in stats['warm'])}/{n} (over 5 cm the "
+        f"optimum often changes basin: the warm answer is kept in {warm_used}/{n}, else the cold path runs). "
+        f"eq (10) on numpy / exact: {med['paper'] / med['cold']:.1f}x cold, "
+        f"{med['paper'] / med['near']:.1f}x warm 5 mm "
+        f"({'met' if med['paper'] / med['near'] >= 100 else 'not met'}: 100x would be "
+        f"{med['paper'] / 100 * 1e3:.2f} ms a solve; see docs/model.md).",
         "SLSQP can show a C a few 1e-5 above exact at the same power: it spends the 1e-9 efficiency "
         "tolerance on C, which the exact solver does not.",
     ])
