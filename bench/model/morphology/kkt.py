@@ -27,7 +27,6 @@ sufficiency). Anything else returns None and the caller falls back to the full s
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -93,17 +92,10 @@ def _flat(out) -> list[float]:
     return [*out[0], *out[1]]
 
 
-def _derivs(fn: ScalarPiecesFn, x: list[float], free: list[int], keep: list[int], h: float):
-    """Values at x (pieces then constraints, flat) and, for the flat indices ``keep`` only,
-    gradients D[k][i] and Hessians H[k][i][j] in the free variables; None where fn is undefined
-    at a stencil point."""
-    base = fn(x)
-    if base is None:
-        return None
-    v0 = _flat(base)
-    n = len(free)
+def _plus_minus(fn: ScalarPiecesFn, x: list[float], coords: Sequence[int], h: float):
+    """Flat values at x + h e_i and x - h e_i for each coordinate i, or None where undefined."""
     plus, minus = [], []
-    for i in free:
+    for i in coords:
         xp, xm = list(x), list(x)
         xp[i] += h
         xm[i] -= h
@@ -112,6 +104,18 @@ def _derivs(fn: ScalarPiecesFn, x: list[float], free: list[int], keep: list[int]
             return None
         plus.append(_flat(fp))
         minus.append(_flat(fm))
+    return plus, minus
+
+
+def _derivs(fn: ScalarPiecesFn, x: list[float], free: list[int], keep: list[int], h: float):
+    """Values at x (pieces then constraints, flat) and, for the flat indices ``keep`` only,
+    gradients D[k][i] and Hessians H[k][i][j] in the free variables; None where fn is undefined
+    at a stencil point."""
+    base = fn(x)
+    pm = None if base is None else _plus_minus(fn, x, free, h)
+    if pm is None:
+        return None
+    v0, (plus, minus), n = _flat(base), pm, len(free)
     inv_2h, inv_h2 = 0.5 / h, 1.0 / (h * h)
     grads = [[(plus[i][k] - minus[i][k]) * inv_2h for i in range(n)] for k in keep]
     hess = [[[0.0] * n for _ in range(n)] for _ in keep]
@@ -135,25 +139,16 @@ def _derivs(fn: ScalarPiecesFn, x: list[float], free: list[int], keep: list[int]
 def _gradients(fn: ScalarPiecesFn, x: list[float], free: list[int], keep: list[int], h: float):
     """Values at x (flat) and central-difference gradients D[k][i] of the kept items."""
     base = fn(x)
-    if base is None:
-        return None
-    cols = _fixed_gradient(fn, x, free, keep, h)
+    cols = None if base is None else _coordinate_gradient(fn, x, free, keep, h)
     return None if cols is None else (_flat(base), [list(g) for g in zip(*cols)] if cols else [[] for _ in keep])
 
 
-def _fixed_gradient(fn: ScalarPiecesFn, x: list[float], fixed: Sequence[int], keep: list[int], h: float):
-    """Central-difference gradients in the fixed variables, cols[j][t] for flat index keep[t]."""
-    cols = []
-    for j in fixed:
-        xp, xm = list(x), list(x)
-        xp[j] += h
-        xm[j] -= h
-        fp, fm = fn(xp), fn(xm)
-        if fp is None or fm is None:
-            return None
-        vp, vm = _flat(fp), _flat(fm)
-        cols.append([(vp[k] - vm[k]) / (2.0 * h) for k in keep])
-    return cols
+def _coordinate_gradient(fn: ScalarPiecesFn, x: list[float], coords: Sequence[int], keep: list[int], h: float):
+    """Central-difference derivatives along each coordinate, cols[j][t] for flat index keep[t]."""
+    pm = _plus_minus(fn, x, coords, h)
+    if pm is None:
+        return None
+    return [[(vp[k] - vm[k]) / (2.0 * h) for k in keep] for vp, vm in zip(*pm)]
 
 
 def _solve_small(a: list[list[float]], b: list[float]) -> list[float] | None:
@@ -400,7 +395,7 @@ def _certify(fn: ScalarPiecesFn, x: list[float], free: list[int], act: ActiveSet
     negative += [(v, "row", a) for v, a in zip(mu, act.rows) if v < -tol]
     weights = lam + [-v for v in mu]
     if act.fixed:  # multipliers of the travel stops held fixed: d L / d x_j with the right sign
-        cols = _fixed_gradient(fn, x, act.fixed, keep, st.step_rad)
+        cols = _coordinate_gradient(fn, x, act.fixed, keep, st.step_rad)
         if cols is None:
             return Attempt()
         for col, sign, var in zip(cols, act.fixed_sign, act.fixed):
