@@ -198,13 +198,13 @@ def _chart_search(prob: Problem, target: np.ndarray, syms: tuple[Symmetry, ...],
     """(best morphology (4,), its C, certified), or None when no grid point is valid."""
     lo, hi = prob.k.theta_min_rad, prob.k.theta_max_rad
     n = st.chart_grid
-    g = np.linspace(lo, hi, n)
-    score = score_points(prob, target, chart_grid(prob.spec, n)[1])
+    points, grid = chart_grid(prob.spec, n)
+    score = score_points(prob, target, grid)
     count.n += 1
     maxima = _local_maxima(score, n)
     if maxima.size == 0:
         return None
-    x = np.stack([g[maxima // n], g[maxima % n]], axis=-1)
+    x = points[maxima]
     best = score[maxima]
     keep: list[int] = []
     for i in range(len(x)):  # drop mirror images of better maxima (they polish to mirror optima)

@@ -58,9 +58,9 @@ def _eta_fn(prob: Problem):
     return fn
 
 
-def _batched_gradient(fn, h: float = 1e-6):
-    """Values and central-difference Jacobians of ``fn`` at x (4,), one batched call, memoised."""
-    offs = np.vstack([np.zeros(4), np.eye(4) * h, -np.eye(4) * h])
+def _memoised(compute):
+    """``compute(x)`` cached on the bytes of x (SLSQP asks for the value, the gradient and the
+    constraints at one point separately)."""
     cache: dict[bytes, tuple] = {}
 
     def at(x: np.ndarray):
@@ -68,11 +68,21 @@ def _batched_gradient(fn, h: float = 1e-6):
         if key not in cache:
             if len(cache) > 8:
                 cache.clear()
-            g, c = fn(x[None] + offs)
-            cache[key] = (g[:, 0], (g[:, 1:5] - g[:, 5:9]) / (2 * h), c[:, 0], (c[:, 1:5] - c[:, 5:9]) / (2 * h))
+            cache[key] = compute(x)
         return cache[key]
 
     return at
+
+
+def _batched_gradient(fn, h: float = 1e-6):
+    """Values and central-difference Jacobians of ``fn`` at x (4,), one batched call, memoised."""
+    offs = np.vstack([np.zeros(4), np.eye(4) * h, -np.eye(4) * h])
+
+    def compute(x: np.ndarray):
+        g, c = fn(x[None] + offs)
+        return g[:, 0], (g[:, 1:5] - g[:, 5:9]) / (2 * h), c[:, 0], (c[:, 1:5] - c[:, 5:9]) / (2 * h)
+
+    return _memoised(compute)
 
 
 def _scalar_gradient(fn, rows: int, on_miss=lambda: None, h: float = 1e-6):
@@ -81,31 +91,23 @@ def _scalar_gradient(fn, rows: int, on_miss=lambda: None, h: float = 1e-6):
     runs before each new evaluation (a budget may raise there). Forward differences (error
     ~1e-6) are enough: SLSQP only has to reach the optimum's basin and neighbourhood, the
     scalar Newton then certifies and finishes it (``exact._eta_cold``)."""
-    cache: dict[bytes, tuple] = {}
 
-    def at(x: np.ndarray):
-        key = x.tobytes()
-        if key not in cache:
-            on_miss()
-            if len(cache) > 8:
-                cache.clear()
-            base = x.tolist()
-            pts = [base]
-            for i in range(4):
-                p = list(base)
-                p[i] += h
-                pts.append(p)
-            vals = [fn(p) for p in pts]
-            if any(v is None for v in vals):  # D13 parallel to D24: no hover solution here
-                cache[key] = (np.array([np.nan]), np.full((1, 4), np.nan), np.full(rows, np.nan),
-                              np.full((rows, 4), np.nan))
-            else:
-                g = np.array([v[0] for v in vals]).T  # (pieces, 5)
-                c = np.array([v[1] for v in vals]).T  # (rows, 5)
-                cache[key] = (g[:, 0], (g[:, 1:] - g[:, :1]) / h, c[:, 0], (c[:, 1:] - c[:, :1]) / h)
-        return cache[key]
+    def compute(x: np.ndarray):
+        on_miss()
+        base = x.tolist()
+        pts = [base]
+        for i in range(4):
+            p = list(base)
+            p[i] += h
+            pts.append(p)
+        vals = [fn(p) for p in pts]
+        if any(v is None for v in vals):  # D13 parallel to D24: no hover solution here
+            return (np.array([np.nan]), np.full((1, 4), np.nan), np.full(rows, np.nan), np.full((rows, 4), np.nan))
+        g = np.array([v[0] for v in vals]).T  # (pieces, 5)
+        c = np.array([v[1] for v in vals]).T  # (rows, 5)
+        return g[:, 0], (g[:, 1:] - g[:, :1]) / h, c[:, 0], (c[:, 1:] - c[:, :1]) / h
 
-    return at
+    return _memoised(compute)
 
 
 class _BudgetSpent(Exception):

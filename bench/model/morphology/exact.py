@@ -126,24 +126,29 @@ def _warm(prob: Problem, target: np.ndarray, reach_possible: bool, warm: np.ndar
         found = warm_path.reachable(prob, target, warm, st.kkt, count)
         coarse = _coarse_chart(prob, target, st, count)
         if found is not None:
-            for sym in rivals:
-                other = warm_path.reachable(prob, target, sym.apply_theta(found[0]), st.kkt, count)
-                if other is not None and other[1] > found[1]:
-                    found = other
-            theta, c_warm = found
+            theta, c_warm = _best_with_rivals(found, rivals, lambda t: warm_path.reachable(prob, target, t, st.kkt, count),
+                                              lambda a, b: a > b)  # higher C
             return (theta, True) if float(coarse.max()) <= c_warm * (1.0 + 1e-3) else None
         if np.isfinite(coarse).any():  # equal thrust is reachable: only the cold search can say where
             return None
     found_eta = warm_path.unreachable(prob, warm, st.kkt, count)
     if found_eta is None:
         return None
-    for sym in rivals:
-        other = warm_path.unreachable(prob, sym.apply_theta(found_eta[0]), st.kkt, count)
-        if other is not None and other[1] < found_eta[1]:
-            found_eta = other
+    found_eta = _best_with_rivals(found_eta, rivals, lambda t: warm_path.unreachable(prob, t, st.kkt, count),
+                                  lambda a, b: a < b)  # lower phi = sqrt(2) / eta
     if math.sqrt(2.0) / found_eta[1] >= 1.0 - ETA_REL_TOL:
         return None
     return found_eta[0], False
+
+
+def _best_with_rivals(found: tuple[np.ndarray, float], rivals: tuple[Symmetry, ...], solve_from, better):
+    """``found`` (theta, value) or the better of the warm solves started from its images under
+    ``rivals`` (``solve_from(theta) -> (theta, value) | None``; ``better(a, b)``: a beats b)."""
+    for sym in rivals:
+        other = solve_from(sym.apply_theta(found[0]))
+        if other is not None and better(other[1], found[1]):
+            found = other
+    return found
 
 
 def _coarse_chart(prob: Problem, target: np.ndarray, st: ExactSettings, count: Counter) -> np.ndarray:

@@ -7,22 +7,26 @@ of searching, it guesses that structure (the active set) and solves its KKT cond
 
     minimise  max_{p in P} g_p(x)   subject to  h_a(x) = 0 (a in A),  x_j fixed (j in F)
 
-with unknowns z = (x_free, tau, lambda_P, mu_A),
+i.e. the KKT conditions
 
     sum_P lambda_p grad g_p - sum_A mu_a grad h_a = 0,   sum_P lambda_p = 1,
     g_p(x) = tau (p in P),   h_a(x) = 0 (a in A),
 
 (the same system as ``active_set.polish``, which tries many active sets at once with numpy;
 this one takes one, on scalars, because a numpy call costs 1-10 us and a warm solve wants to
-be well under a millisecond). Derivatives are finite differences of a scalar function: a
-central gradient and a compact Hessian stencil (1 + 2n + n(n-1)/2 points in n free variables).
+be well under a millisecond). ``attempt`` solves them by the equality-constrained Newton (SQP)
+step with tau and one multiplier eliminated; a vertex, where the active equations alone fix
+the point, needs no second derivatives. Derivatives are finite differences of a scalar
+function: a central gradient and a compact Hessian stencil (1 + 2n + n(n-1)/2 points in n
+free variables).
 
 The point is *certified* only if it is a strict local minimum of the minimax problem with
 all the constraints: converged, feasible (every constraint, not only the guessed ones), the
 pieces outside P not above tau, multipliers >= 0 (including those of the fixed variables'
 travel stops, from a gradient in the fixed directions), and the Hessian of the Lagrangian
 positive definite on the tangent space of the strongly active set (second-order
-sufficiency). Anything else returns None and the caller falls back to the full search.
+sufficiency). Otherwise ``attempt`` says what failed, and ``active_set_search`` changes the
+guess accordingly (adds a violated constraint, releases a negative multiplier) and retries.
 """
 
 from __future__ import annotations
@@ -72,7 +76,6 @@ class ActiveSet:
 class KKTPoint:
     x: list[float]
     objective: float  # max_p g_p(x)
-    active: ActiveSet
 
 
 @dataclass
@@ -414,7 +417,7 @@ def _certify(fn: ScalarPiecesFn, x: list[float], free: list[int], act: ActiveSet
         hl = _lagrangian_parts(weights, grads, hess, n)[1]
         if not _positive_on_tangent(hl, rows, n, st.curvature_tol):
             return out  # a saddle or a flat direction: no strict local minimum here
-    out.point = KKTPoint(list(x), max(g0), act)
+    out.point = KKTPoint(list(x), max(g0))
     return out
 
 

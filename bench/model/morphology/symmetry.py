@@ -76,33 +76,27 @@ def travel_symmetric(spec: VehicleSpec) -> bool:
     return abs(spec.arm.theta_min_deg + spec.arm.theta_max_deg - 90.0) < 1e-9
 
 
-def stabiliser(spec: VehicleSpec, payload: Payload, tol_m: float = 1e-12) -> tuple[Symmetry, ...]:
-    """The symmetries that leave this problem unchanged (the identity first)."""
+def _payload_shifts(spec: VehicleSpec, payload: Payload):
+    """(symmetry, dx, dy) for each symmetry the travel admits: how far it moves the payload (m).
+    Plain floats: this runs on every solve, and numpy's per-call cost dominates here."""
     px, py = (0.0, 0.0) if payload.mass_kg == 0 else (float(payload.pos_body_m[0]), float(payload.pos_body_m[1]))
     flips_ok = travel_symmetric(spec)
-    out = []
-    for s in D4:  # plain floats: this runs on every solve, and numpy's per-call cost dominates here
-        (a, b), (c, d) = s.r.tolist()
-        if (flips_ok or not s.flip) and abs(a * px + b * py - px) <= tol_m and abs(c * px + d * py - py) <= tol_m:
-            out.append(s)
-    return tuple(out)
+    for s in D4:
+        if flips_ok or not s.flip:
+            (a, b), (c, d) = s.r.tolist()
+            yield s, a * px + b * py - px, c * px + d * py - py
+
+
+def stabiliser(spec: VehicleSpec, payload: Payload, tol_m: float = 1e-12) -> tuple[Symmetry, ...]:
+    """The symmetries that leave this problem unchanged (the identity first)."""
+    return tuple(s for s, dx, dy in _payload_shifts(spec, payload) if abs(dx) <= tol_m and abs(dy) <= tol_m)
 
 
 def near_stabilisers(spec: VehicleSpec, payload: Payload, radius_m: float) -> tuple[Symmetry, ...]:
     """The symmetries that move the payload by more than 0 but at most ``radius_m``: those whose
     image of an optimum is a rival basin of nearly the same C (exact twins when the payload
     sits on the symmetry's axis, a slightly better or worse optimum just off it)."""
-    if payload.mass_kg == 0:
-        return ()
-    px, py = (float(v) for v in payload.pos_body_m)
-    flips_ok = travel_symmetric(spec)
-    out = []
-    for s in D4:
-        (a, b), (c, d) = s.r.tolist()
-        moved = math.hypot(a * px + b * py - px, c * px + d * py - py)
-        if (flips_ok or not s.flip) and 1e-12 < moved <= radius_m:
-            out.append(s)
-    return tuple(out)
+    return tuple(s for s, dx, dy in _payload_shifts(spec, payload) if 1e-12 < math.hypot(dx, dy) <= radius_m)
 
 
 def mapped_payload(sym: Symmetry, payload: Payload) -> Payload:

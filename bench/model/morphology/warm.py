@@ -5,7 +5,7 @@ with it (up to ~1 deg per mm near the centre) but keeps its structure: which arm
 travel stop, which neighbour rotors touch the spacing limit, whether C's two row norms tie.
 Those facts can be read off the previous answer without knowing its payload (travel and
 spacing do not depend on the payload), so this module lists the few active sets they suggest
-and solves each one's KKT conditions by Newton (``kkt.solve_active_set``, plain floats):
+and solves each one's KKT conditions by Newton (``kkt.active_set_search``, plain floats):
 
 * reachable case: C on the equal-thrust set, in the (theta_1, theta_2) chart of
   ``equal_thrust`` (or the (theta_3, theta_4) chart of the half-turned problem when arms 3 and
