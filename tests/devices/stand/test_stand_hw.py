@@ -187,14 +187,17 @@ def test_fuzzed_lines_never_raise_from_the_driver(fuzz_stand: SerialStand, lines
         fuzz_stand.handle_line(line)  # the reader thread's entry point: must never raise
 
 
-def test_driver_still_works_after_fuzzed_lines(fuzz_stand: SerialStand) -> None:
-    for line in (b"\xff\xfe", b"S,1,2", p.frame("EV,1,WDT,300")[:-1], p.frame("OK,")[:-1], b"*" * 200):
-        fuzz_stand.handle_line(line)
-    assert fuzz_stand.identify().serial == "SIM-9"
-    fuzz_stand.arm()  # acknowledges the (fuzzed) watchdog trip
-    fuzz_stand.start_stream(100)
-    s = fuzz_stand.next_sample()
-    assert s.seq >= 0 and fuzz_stand.set_throttle(1100) == 1100.0
+def test_driver_still_works_after_fuzzed_lines() -> None:
+    # its own stand, not the module's fuzz_stand: a random fuzz example can be a well-formed
+    # "ERR,THR,..." refusal, which the driver rightly queues for the consumer's next_sample()
+    with start_sim_stand(seed=9, time_scale=5.0) as sim, SerialStand(sim.port_path) as stand:
+        for line in (b"\xff\xfe", b"S,1,2", p.frame("EV,1,WDT,300")[:-1], p.frame("OK,")[:-1], b"*" * 200):
+            stand.handle_line(line)
+        assert stand.identify().serial == "SIM-9"
+        stand.arm()  # acknowledges the (fuzzed) watchdog trip
+        stand.start_stream(100)
+        s = stand.next_sample()
+        assert s.seq >= 0 and stand.set_throttle(1100) == 1100.0
 
 
 def test_a_port_without_a_stand_times_out_and_a_missing_port_is_a_device_error() -> None:
