@@ -130,6 +130,13 @@ TOPICS: dict[str, Topic] = {
         "companion",
         "Chosen arm angles and thrusts, efficiency, controllability, power, solver and time.",
     ),
+    "/companion/params": Topic(
+        m.VehicleCommand,
+        0.0,
+        "companion",
+        "Each parameter the companion set on the flight controller (result `sent`) and its echo "
+        "(`ok`, or `failed: ...`): name in `text`, value in `args`.",
+    ),
     "/stand/sample": Topic(
         m.StandSample,
         135.0,

@@ -108,6 +108,7 @@ def sample_message(topic: str, i: int = 0) -> Message:
             solve_time_s=0.003,
             equal_thrust_reachable=True,
         ),
+        "/companion/params": m.VehicleCommand(name="set_param", args=[2.5 + i], text="MQ_MASS", result="ok"),
         "/stand/sample": m.StandSample(
             seq=i,
             throttle_us=1500.0,

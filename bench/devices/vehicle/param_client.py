@@ -53,6 +53,29 @@ def mavutil_device(connection: str) -> tuple[str, int]:
     return parse_uri(connection, allowed=MAVLINK_SCHEMES).mavutil_device()
 
 
+def open_connection(connection: str, source_system: int, source_component: int) -> Any:
+    """A pymavlink connection speaking MAVLink 2 with the bench's dialect (DeviceError if it cannot open)."""
+    device, baud = mavutil_device(connection)
+    try:
+        conn = mavutil.mavlink_connection(
+            device,
+            baud=baud,
+            source_system=source_system,
+            source_component=source_component,
+            autoreconnect=False,
+        )
+    except (OSError, ValueError) as exc:
+        raise DeviceError(f"{connection}: cannot open the link ({exc})") from None
+    # MAVLink 2 with the bench's dialect, given to this connection only: mavutil would pick its
+    # version from the MAVLINK20 environment variable, for the whole process, and switch by
+    # writing it on the first v2 frame. first_byte = False turns that auto-switch off.
+    conn.mav = mavlink.MAVLink(conn, srcSystem=source_system, srcComponent=source_component)
+    conn.mav.robust_parsing = True
+    conn.WIRE_PROTOCOL_VERSION = "2.0"
+    conn.first_byte = False
+    return conn
+
+
 @dataclass
 class PushReport:
     """What a push did: confirmed names, and failures name -> reason."""
@@ -79,24 +102,7 @@ class ParamClient:
     @classmethod
     def connect(cls, connection: str = "udpin://0.0.0.0:14550", *, timeout_s: float = 10.0) -> ParamClient:
         """Open the link and wait (at most ``timeout_s``) for an autopilot's heartbeat."""
-        device, baud = mavutil_device(connection)
-        try:
-            conn = mavutil.mavlink_connection(
-                device,
-                baud=baud,
-                source_system=SOURCE_SYSTEM,
-                source_component=SOURCE_COMPONENT,
-                autoreconnect=False,
-            )
-        except (OSError, ValueError) as exc:
-            raise DeviceError(f"{connection}: cannot open the link ({exc})") from None
-        # MAVLink 2 with the bench's dialect, given to this connection only: mavutil would pick its
-        # version from the MAVLINK20 environment variable, for the whole process, and switch by
-        # writing it on the first v2 frame. first_byte = False turns that auto-switch off.
-        conn.mav = mavlink.MAVLink(conn, srcSystem=SOURCE_SYSTEM, srcComponent=SOURCE_COMPONENT)
-        conn.mav.robust_parsing = True
-        conn.WIRE_PROTOCOL_VERSION = "2.0"
-        conn.first_byte = False
+        conn = open_connection(connection, SOURCE_SYSTEM, SOURCE_COMPONENT)
         client = cls(connection, conn, 0, False)
         try:
             client.target_system, client.armed = client._wait_autopilot(timeout_s)

@@ -39,6 +39,7 @@ from bench.model.control import (
 from bench.model.geometry import X_CONFIG_RAD, rotor_positions_body_m
 from bench.model.mass import mass_properties
 from bench.model.vehicle import VehicleSpec
+from bench.sim.vehicle.hover_thrust import HoverThrustEstimator
 
 #: loop periods in 1 kHz ticks
 POSITION_EVERY = 10
@@ -69,7 +70,10 @@ class Gains:
     att_k_1_s: Vec3 = (7.0, 7.0, 3.0)
     rate_max_rad_s: Vec3 = (3.8, 3.8, 2.0)
     rate_kp_1_s: Vec3 = (25.0, 25.0, 10.0)
-    rate_ki_1_s2: Vec3 = (50.0, 50.0, 10.0)
+    #: roll/pitch: the integral must build the torque of an unmodelled offset payload before the
+    #: vehicle tips on its feet at takeoff (1 kg at 0.15 m: 50 tipped one seed in four past 60 deg,
+    #: 150 keeps every seed under 26 deg); the PI zero moves from 2 to 6 rad/s, ~10 deg of margin
+    rate_ki_1_s2: Vec3 = (150.0, 150.0, 10.0)
     rate_kd: Vec3 = (0.3, 0.3, 0.0)
     #: limit of the rate integral's angular acceleration (rad/s^2)
     rate_int_limit_rad_s2: Vec3 = (150.0, 150.0, 40.0)
@@ -264,6 +268,10 @@ class FlightController:
         tau_d = 1.0 / (2.0 * math.pi * gains.rate_d_cutoff_hz)
         self._d_alpha = dt_s / (dt_s + tau_d)
         self.frozen = True
+        #: PX4's hover-thrust estimator (MPC_USE_HTE); off: eq (15) uses the model's mass
+        self.hte = HoverThrustEstimator(model.mass_kg, dt_s * POSITION_EVERY)
+        self.use_hte = True
+        self._cos_tilt = 1.0
         # outputs kept for the next loop and for logging
         self.yaw_sp_rad = 0.0
         self.f_des_ned_n: Vec3 = (0.0, 0.0, -model.mass_kg * gravity_m_s2)
@@ -284,8 +292,15 @@ class FlightController:
 
     @model.setter
     def model(self, model: ControlModel) -> None:
+        if model.mass_kg != self._model.mass_kg:
+            self.hte.reset(model.mass_kg)  # a new MQ_MASS: start the hover estimate there
         self._model = model
         self._f_max_n = min(model.thrust_full_n)
+
+    @property
+    def hover_mass_kg(self) -> float:
+        """The mass eq (15) uses: the hover-thrust estimate with MPC_USE_HTE, else the model's."""
+        return self.hte.mass_kg if self.use_hte else self.model.mass_kg
 
     def reset(self, pos_est: Vec3, vel_est: Vec3, yaw_rad: float) -> None:
         """Start flying from the estimated state: reference at the vehicle, integrators cleared."""
@@ -294,6 +309,7 @@ class FlightController:
         self._pos_int = [0.0, 0.0, 0.0]
         self._rate_int = [0.0, 0.0, 0.0]
         self._rate_d = [0.0, 0.0, 0.0]
+        self.hte.reset(self.model.mass_kg)
         self.f_des_ned_n = (0.0, 0.0, -self.model.mass_kg * self.g)
         self.thrust_n = 0.0
         self.rate_sp_rad_s = (0.0, 0.0, 0.0)
@@ -303,9 +319,21 @@ class FlightController:
     def position_step(
         self, pos_est: Vec3, vel_est: Vec3, target_pos: Vec3, target_vel: Vec3, yaw_sp_rad: float, climb_max_m_s: float
     ) -> None:
-        """Position PID -> desired force (eq 15) -> desired attitude (eq 16-17)."""
+        """Position PID -> desired force (eq 15) -> desired attitude (eq 16-17).
+
+        With ``use_hte`` the mass in eq (15) is the hover-thrust estimate, which learns here (in
+        the air) from the collective of the last attitude step.
+        """
         dt = self.dt_s * POSITION_EVERY
         g = self.gains
+        if self.use_hte and not self.frozen:
+            m_before = self.hte.mass_kg
+            self.hte.update(self.thrust_n, self._cos_tilt, vel_est[2], self.g)
+            # as PX4's updateHoverThrust: move the z integral so the collective stays continuous,
+            # m_old (I_z - g) = m_new (I_z' - g); the estimate takes over what the integral carried
+            lim = g.pos_int_limit_m_s2[2]
+            i_z = self.g + (m_before / self.hte.mass_kg) * (self._pos_int[2] - self.g)
+            self._pos_int[2] = min(max(i_z, -lim), lim)
         ref = self.reference
         ref.update(target_pos, target_vel, pos_est, self.limits, climb_max_m_s, dt)
         if not math.isnan(yaw_sp_rad):
@@ -320,7 +348,7 @@ class FlightController:
                 self._pos_int[i] = min(max(self._pos_int[i] + g.pos_ki_1_s3[i] * e * dt, -lim), lim)
             acc[i] = g.pos_kp_1_s2[i] * e + g.pos_kd_1_s[i] * (ref.vel[i] - vel_est[i]) + self._pos_int[i] + ref.acc[i]
         self.pos_err_ned_m = (err[0], err[1], err[2])
-        m = self.model.mass_kg
+        m = self.hover_mass_kg
         f = desired_force_ned_n(m, (acc[0], acc[1], acc[2]), self.g)  # eq (15)
         f = limit_tilt(f, self.limits.tilt_max_rad, g.min_thrust_fraction * m * self.g)
         self.f_des_ned_n = f
@@ -330,6 +358,8 @@ class FlightController:
     def attitude_step(self, q_est: Quat) -> None:
         """Collective thrust (eq 18) and body-rate setpoint from the quaternion error (eq 19-20)."""
         self.thrust_n = max(0.0, collective_thrust_n(self.f_des_ned_n, q_est))  # eq (18)
+        x, y = q_est[1], q_est[2]
+        self._cos_tilt = 1.0 - 2.0 * (x * x + y * y)  # body z against the vertical
         q_err = attitude_error(q_est, self.q_des)  # eq (19)
         sp = rate_setpoint_rad_s(q_err, self.gains.att_k_1_s)  # eq (20)
         mx = self.gains.rate_max_rad_s

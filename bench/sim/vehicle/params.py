@@ -79,6 +79,7 @@ def param_table(spec: VehicleSpec) -> dict[str, ParamDef]:
         {
             "MIS_TAKEOFF_ALT": ParamDef(2.5, 0.5, 100.0),  # m above home
             "MPC_TKO_SPEED": ParamDef(1.5, 0.1, 5.0),  # m/s climb in AUTO.TAKEOFF
+            "MPC_USE_HTE": ParamDef(1, 0, 1, is_int=True),  # hover-thrust estimator (PX4's default: on)
             "MPC_XY_VEL_MAX": ParamDef(12.0, 0.1, 20.0),  # m/s
             "MPC_Z_VEL_MAX_UP": ParamDef(3.0, 0.1, 8.0),  # m/s
             "MPC_Z_VEL_MAX_DN": ParamDef(1.5, 0.1, 4.0),  # m/s

@@ -142,6 +142,7 @@ class SimVehicle:
         self.fc = FlightController(
             control_model(self.spec, params), Limits.from_params(params), gravity_m_s2=self.spec.gravity_m_s2, dt_s=DT_S
         )
+        self.fc.use_hte = int(params["MPC_USE_HTE"]) == 1
         self._out_scale = output_scale(self.fc.model, rotor.max_thrust_n)
         self._tick = 0
         self._flying = False
@@ -439,6 +440,7 @@ class SimVehicle:
 
     def _apply_params(self) -> None:
         self.fc.limits = Limits.from_params(self._params.view)
+        self.fc.use_hte = int(self._params.view["MPC_USE_HTE"]) == 1
         try:
             model = control_model(self.spec, self._params.view)
         except ValueError as exc:

@@ -26,7 +26,7 @@ from google.protobuf import timestamp_pb2 as google_dot_protobuf_dot_timestamp__
 from bench.telemetry.gen import common_pb2 as bench_dot_telemetry_dot_proto_dot_common__pb2
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n)bench/telemetry/proto/mass_estimate.proto\x12\x05\x62\x65nch\x1a\x1fgoogle/protobuf/timestamp.proto\x1a\"bench/telemetry/proto/common.proto\"\xe3\x01\n\x0cMassEstimate\x12-\n\ttimestamp\x18\x01 \x01(\x0b\x32\x1a.google.protobuf.Timestamp\x12\x0f\n\x07mass_kg\x18\x02 \x01(\x01\x12\"\n\ncog_body_m\x18\x03 \x01(\x0b\x32\x0e.bench.Vector3\x12\x1a\n\x12inertia_body_kg_m2\x18\x04 \x03(\x01\x12\x17\n\x0fpayload_mass_kg\x18\x05 \x01(\x01\x12*\n\x12payload_pos_body_m\x18\x06 \x01(\x0b\x32\x0e.bench.Vector3\x12\x0e\n\x06source\x18\x07 \x01(\tb\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n)bench/telemetry/proto/mass_estimate.proto\x12\x05\x62\x65nch\x1a\x1fgoogle/protobuf/timestamp.proto\x1a\"bench/telemetry/proto/common.proto\"\xd0\x02\n\x0cMassEstimate\x12-\n\ttimestamp\x18\x01 \x01(\x0b\x32\x1a.google.protobuf.Timestamp\x12\x0f\n\x07mass_kg\x18\x02 \x01(\x01\x12\"\n\ncog_body_m\x18\x03 \x01(\x0b\x32\x0e.bench.Vector3\x12\x1a\n\x12inertia_body_kg_m2\x18\x04 \x03(\x01\x12\x17\n\x0fpayload_mass_kg\x18\x05 \x01(\x01\x12*\n\x12payload_pos_body_m\x18\x06 \x01(\x0b\x32\x0e.bench.Vector3\x12\x0e\n\x06source\x18\x07 \x01(\t\x12\x0f\n\x07samples\x18\x08 \x01(\r\x12\x11\n\tconfident\x18\t \x01(\x08\x12\r\n\x05valid\x18\n \x01(\x08\x12\x0c\n\x04note\x18\x0b \x01(\t\x12\x15\n\rmass_sigma_kg\x18\x0c \x01(\x01\x12\x13\n\x0b\x63og_sigma_m\x18\r \x01(\x01\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
@@ -34,5 +34,5 @@ _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'bench.telemetry.proto.mass_
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
   _globals['_MASSESTIMATE']._serialized_start=122
-  _globals['_MASSESTIMATE']._serialized_end=349
+  _globals['_MASSESTIMATE']._serialized_end=458
 # @@protoc_insertion_point(module_scope)

@@ -25,7 +25,7 @@ _sym_db = _symbol_database.Default()
 from google.protobuf import timestamp_pb2 as google_dot_protobuf_dot_timestamp__pb2
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n/bench/telemetry/proto/morphology_decision.proto\x12\x05\x62\x65nch\x1a\x1fgoogle/protobuf/timestamp.proto\"\x99\x02\n\x12MorphologyDecision\x12-\n\ttimestamp\x18\x01 \x01(\x0b\x32\x1a.google.protobuf.Timestamp\x12\x11\n\ttheta_deg\x18\x02 \x03(\x01\x12\x10\n\x08thrust_n\x18\x03 \x03(\x01\x12\x1a\n\x12\x65\x66\x66iciency_n_per_w\x18\x04 \x01(\x01\x12$\n\x1c\x63ontrollability_rad_s2_per_n\x18\x05 \x01(\x01\x12\x0f\n\x07power_w\x18\x06 \x01(\x01\x12\x0e\n\x06method\x18\x07 \x01(\t\x12\x14\n\x0csolve_time_s\x18\x08 \x01(\x01\x12\x1e\n\x16\x65qual_thrust_reachable\x18\t \x01(\x08\x12\x16\n\x0e\x65\x66\x66iciency_rel\x18\n \x01(\x01\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n/bench/telemetry/proto/morphology_decision.proto\x12\x05\x62\x65nch\x1a\x1fgoogle/protobuf/timestamp.proto\"\xe5\x02\n\x12MorphologyDecision\x12-\n\ttimestamp\x18\x01 \x01(\x0b\x32\x1a.google.protobuf.Timestamp\x12\x11\n\ttheta_deg\x18\x02 \x03(\x01\x12\x10\n\x08thrust_n\x18\x03 \x03(\x01\x12\x1a\n\x12\x65\x66\x66iciency_n_per_w\x18\x04 \x01(\x01\x12$\n\x1c\x63ontrollability_rad_s2_per_n\x18\x05 \x01(\x01\x12\x0f\n\x07power_w\x18\x06 \x01(\x01\x12\x0e\n\x06method\x18\x07 \x01(\t\x12\x14\n\x0csolve_time_s\x18\x08 \x01(\x01\x12\x1e\n\x16\x65qual_thrust_reachable\x18\t \x01(\x08\x12\x16\n\x0e\x65\x66\x66iciency_rel\x18\n \x01(\x01\x12\x0c\n\x04move\x18\x0b \x01(\x08\x12\x0e\n\x06reason\x18\x0c \x01(\t\x12\x1a\n\x12theta_measured_deg\x18\r \x03(\x01\x12\x10\n\x08saving_w\x18\x0e \x01(\x01\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
@@ -33,5 +33,5 @@ _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'bench.telemetry.proto.morph
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
   _globals['_MORPHOLOGYDECISION']._serialized_start=92
-  _globals['_MORPHOLOGYDECISION']._serialized_end=373
+  _globals['_MORPHOLOGYDECISION']._serialized_end=449
 # @@protoc_insertion_point(module_scope)

@@ -215,7 +215,7 @@ def test_default_params_describe_the_x_configuration_without_payload():
     assert np.allclose(adaptive.inertia_kg_m2, conventional.inertia_kg_m2)
     assert np.allclose(adaptive.a_inv_rows, conventional.a_inv_rows)
     assert np.allclose(np.linalg.inv(adaptive.a_inv_rows), allocation_for(SPEC, X_CONFIG_RAD, np.zeros(3)))
-    assert {"MQ_CTRL_MODE", "COM_DL_LOSS_T"} == INT_PARAMS
+    assert {"MQ_CTRL_MODE", "COM_DL_LOSS_T", "MPC_USE_HTE"} == INT_PARAMS
     assert DEFAULT_PARAMS["CA_ROTOR0_PX"] > 0 and DEFAULT_PARAMS["CA_ROTOR0_PY"] > 0  # rotor 1 in (+,+)
     assert DEFAULT_PARAMS["CA_ROTOR2_PX"] < 0 and DEFAULT_PARAMS["CA_ROTOR2_PY"] < 0
 

@@ -1,0 +1,67 @@
+"""``bench companion``: the paper's companion computer as a process of its own, as on the vehicle."""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from bench.errors import UserError
+
+PORTS_HELP = (
+    "for example beside `bench sim --mavlink udpout://127.0.0.1:14540 --mavlink udpout://127.0.0.1:14541 "
+    "--dxl-link /tmp/dxl`: the flight script on 14540, the companion on 14541"
+)
+
+
+def companion(
+    vehicle: Annotated[
+        str, typer.Option(help="MAVLink connection to the flight controller, e.g. udpin://127.0.0.1:14541")
+    ] = "udpin://127.0.0.1:14541",
+    arms: Annotated[
+        str | None,
+        typer.Option(help="the arm servos, e.g. serial:///tmp/dxl?baud=57600 (not with --mode fixed)"),
+    ] = None,
+    mode: Annotated[str, typer.Option(help="adaptive | estimate-only | fixed")] = "adaptive",
+    record: Annotated[Path | None, typer.Option(help="record the companion's topics to this MCAP file")] = None,
+    duration: Annotated[float | None, typer.Option(help="stop after this many seconds (default: Ctrl-C)")] = None,
+    timeout: Annotated[float, typer.Option(help="seconds to wait for the flight controller")] = 15.0,
+) -> None:
+    """Estimate mass and CoG in hover, choose the morphology, move the arms, update the flight controller."""
+    import math
+
+    from bench.companion.run import companion_recorder, open_companion
+
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise UserError(f"--duration must be a positive number of seconds, got {duration:g}", field="duration")
+    if not (math.isfinite(timeout) and 0 < timeout <= 600):
+        raise UserError(f"--timeout must be in (0, 600] s, got {timeout:g}", field="timeout")
+    with contextlib.ExitStack() as stack:
+        rec = stack.enter_context(companion_recorder(record, mode, vehicle, arms)) if record else None
+        shell = stack.enter_context(
+            open_companion(vehicle, arms, mode, recorder=rec, timeout_s=timeout, echo=lambda t: typer.echo(t, err=True))
+        )
+        previous = {s: signal.signal(s, lambda *_: shell.stop()) for s in (signal.SIGINT, signal.SIGTERM)}
+        typer.echo(f"companion ready: mode {mode}, vehicle {vehicle}, arms {arms or 'none'}", err=False)
+        try:
+            stats = shell.run(duration)
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+    typer.echo(
+        f"companion stopped: {stats.flight_samples} samples, {stats.estimates} estimates, {stats.decisions} "
+        f"decisions, {stats.moves} moves, {stats.confirmed}/{stats.pushes} parameters confirmed"
+        + (f"; recorded to {record}" if record else ""),
+        err=True,
+    )
+
+
+companion.__doc__ = f"{companion.__doc__}\n\nRun it {PORTS_HELP}."
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``companion`` to the app."""
+    app.command("companion")(companion)

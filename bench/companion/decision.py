@@ -1,0 +1,312 @@
+"""The companion's decision logic: samples in, actions and records out, no I/O.
+
+What the paper's Jetson Nano does (§IV): estimate the mass properties in hover (eq 11-14,
+:mod:`bench.companion.estimator`), choose the optimal morphology for the estimated payload (eq 10,
+the exact solver warm-started from the previous answer), move the arms there, and keep the flight
+controller's model (``MQ_ARMn_DEG``, ``MQ_MASS``, ``MQ_COG_X/Y``, ``MQ_J**``: eq 13 at the measured
+angles) equal to the vehicle that is really there.
+
+:class:`Companion` is driven by :meth:`Companion.on_flight`, :meth:`Companion.on_arms`,
+:meth:`Companion.on_link` and :meth:`Companion.step`; ``step`` returns a :class:`Step` with what to
+do (``move_rad``, ``hold``, ``push``) and what to record (``estimate``, ``decision``, ``log``). The
+shell (:mod:`bench.companion.shell`) does it over MAVLink and Dynamixel; a lockstep simulation can
+do it directly.
+
+Hysteresis: the arms move only when the estimate the current morphology was chosen for (the
+*basis*) and the new one differ by more than the noise (:attr:`Policy.noise_sigmas` sigmas of the
+window mean, at least :attr:`Policy.min_mass_change_kg` / :attr:`Policy.min_cog_change_m`), or when
+the predicted hover power saving of the new optimum is at least :attr:`Policy.min_saving_rel`; the
+decision record says which.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from bench.companion.estimator import Gates, HoverEstimator, WindowEstimate
+from bench.companion.samples import ArmsSample, FlightSample
+from bench.errors import BenchError
+from bench.model.geometry import X_CONFIG_RAD
+from bench.model.mass import mass_properties
+from bench.model.metrics import evaluate
+from bench.model.morphology import MorphologyResult, optimal_morphology
+from bench.model.vehicle import Payload, VehicleSpec
+
+Mode = Literal["adaptive", "estimate-only", "fixed"]
+MODES: tuple[Mode, ...] = ("adaptive", "estimate-only", "fixed")
+
+
+@dataclass(frozen=True)
+class Policy:
+    """Rates and thresholds of the loop (see ``docs/companion.md``)."""
+
+    #: a new estimate from the window this often (s)
+    estimate_period_s: float = 0.5
+    #: hysteresis: a change counts when larger than this many sigmas and these floors
+    noise_sigmas: float = 3.0
+    min_mass_change_kg: float = 0.03
+    min_cog_change_m: float = 0.002
+    #: ... or when the new optimum saves at least this fraction of the hover power
+    min_saving_rel: float = 0.005
+    #: below this estimated payload mass, carry none (its position is not observable)
+    min_payload_kg: float = 0.05
+    #: parameter pushes while the arms move, at most this often (s)
+    push_period_s: float = 0.2
+    #: the arms have arrived when every measured angle is this close to its goal and still (rad)
+    arrived_tol_rad: float = math.radians(0.5)
+    #: an estimate this far from the last good one, without a window restart, is a divergence (kg)
+    diverge_mass_kg: float = 1.0
+
+
+@dataclass(frozen=True)
+class Decision:
+    """One morphology decision: where the arms go (or stay) and why."""
+
+    time_s: float
+    move: bool
+    reason: str
+    theta_rad: tuple[float, ...]
+    theta_meas_rad: tuple[float, ...]
+    result: MorphologyResult | None
+    saving_w: float
+
+
+@dataclass
+class Step:
+    """What one :meth:`Companion.step` asks the shell to do and to record."""
+
+    move_rad: tuple[float, ...] | None = None
+    hold: bool = False
+    #: parameters to set on the flight controller; ``final`` once the arms have arrived
+    push: dict[str, float] | None = None
+    final: bool = False
+    estimate: WindowEstimate | None = None
+    decision: Decision | None = None
+    log: list[str] = field(default_factory=list)
+
+
+def controller_params(spec: VehicleSpec, theta_rad: np.ndarray, payload: Payload | None) -> dict[str, float]:
+    """``MQ_*`` for arms at ``theta_rad`` carrying ``payload``: mass, CoG, inertia (eq 13) and the arms."""
+    mp = mass_properties(spec, theta_rad, payload)
+    j = np.asarray(mp.inertia_body_kg_m2)
+    params = {
+        "MQ_MASS": float(mp.mass_kg),
+        "MQ_COG_X": float(mp.cog_body_m[0]),
+        "MQ_COG_Y": float(mp.cog_body_m[1]),
+        "MQ_JXX": float(j[0, 0]),
+        "MQ_JYY": float(j[1, 1]),
+        "MQ_JZZ": float(j[2, 2]),
+        "MQ_JXY": float(j[0, 1]),
+        "MQ_JXZ": float(j[0, 2]),
+        "MQ_JYZ": float(j[1, 2]),
+    }
+    params.update({f"MQ_ARM{n + 1}_DEG": math.degrees(float(t)) for n, t in enumerate(theta_rad)})
+    return params
+
+
+#: how close a pushed value must be to the last one sent to skip it (per parameter family)
+_SAME = {"MQ_MASS": 0.005, "MQ_COG": 0.0005, "MQ_J": 2e-5, "MQ_ARM": 0.2}
+
+
+def _tolerance(name: str) -> float:
+    return next(v for k, v in _SAME.items() if name.startswith(k))
+
+
+class Companion:
+    """The paper's companion loop as a plain object (see the module docstring)."""
+
+    def __init__(
+        self, spec: VehicleSpec, mode: Mode = "adaptive", *, gates: Gates = Gates(), policy: Policy = Policy()
+    ) -> None:
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+        self.spec = spec
+        self.mode: Mode = mode
+        self.policy = policy
+        self.estimator = HoverEstimator(spec, gates)
+        self.theta_meas_rad: tuple[float, ...] = tuple(float(t) for t in X_CONFIG_RAD)
+        self.goal_rad: tuple[float, ...] | None = None
+        self.moving = False
+        self.faulted_arms: tuple[int, ...] = ()
+        self.link_ok = True
+        self.airborne = False
+        #: the last good estimate, and the one the current morphology was chosen for
+        self.last_good: WindowEstimate | None = None
+        self.basis: WindowEstimate | None = None
+        self._result: MorphologyResult | None = None
+        self._next_estimate_s = 0.0
+        self._next_push_s = 0.0
+        self._sent: dict[str, float] = {}
+        self._arrived_pending = False
+        self._restarts_seen = 0
+        self._accepted_seen = 0
+        self.decisions: list[Decision] = []
+
+    # --- inputs --------------------------------------------------------------------------------
+    def on_flight(self, sample: FlightSample) -> None:
+        self.airborne = sample.airborne
+        self.estimator.on_flight(sample)
+
+    def on_arms(self, sample: ArmsSample) -> None:
+        self.theta_meas_rad = tuple(sample.theta_meas_rad)
+        self.moving = sample.moving
+        self.faulted_arms = tuple(sample.faulted_arms)
+        self.estimator.on_arms(sample)
+
+    def on_link(self, ok: bool) -> None:
+        self.link_ok = ok
+
+    def confirmed(self, values: Mapping[str, float]) -> None:
+        """The flight controller echoed these values (the shell confirms pushes)."""
+        self._sent.update(values)
+
+    # --- the loop ------------------------------------------------------------------------------
+    def step(self, now_s: float) -> Step:
+        out = Step()
+        if self.mode == "fixed":
+            self.theta_meas_rad = tuple(float(t) for t in X_CONFIG_RAD)
+        fault_new = self._check_faults(now_s, out)
+        if now_s >= self._next_estimate_s:
+            self._next_estimate_s = now_s + self.policy.estimate_period_s
+            self._take_estimate(now_s, out)
+        if self.mode != "adaptive":
+            return out
+        if not self.link_ok:
+            if self.moving or self._arrived_pending:
+                out.hold = True
+                self._arrived_pending = False
+                self.goal_rad = self.theta_meas_rad
+                out.log.append("MAVLink link lost: holding the arms where they are")
+            return out
+        if out.estimate is not None and out.estimate.usable and not self.faulted_arms and self.airborne:
+            self._decide(now_s, out.estimate, out)
+        self._push(now_s, out, force=fault_new)
+        return out
+
+    def _check_faults(self, now_s: float, out: Step) -> bool:
+        if not self.faulted_arms or self.mode != "adaptive":
+            return False
+        if self.goal_rad is not None and self.goal_rad == self.theta_meas_rad and not self._arrived_pending:
+            return False  # already holding
+        arms = ", ".join(str(a) for a in self.faulted_arms)
+        out.hold = True
+        self.goal_rad = self.theta_meas_rad
+        self._arrived_pending = False
+        out.decision = self._record(
+            now_s, False, f"servo of arm {arms} faulted: holding the morphology that is there", None, 0.0
+        )
+        out.log.append(f"arm servo fault (arm {arms}): holding the arms at the measured angles")
+        return True
+
+    def _take_estimate(self, now_s: float, out: Step) -> None:
+        if self.estimator.accepted == self._accepted_seen:
+            return  # no new hover samples: nothing new to say
+        self._accepted_seen = self.estimator.accepted
+        est = self.estimator.estimate(now_s)
+        if est is None:
+            return
+        restarted = self.estimator.restarts != self._restarts_seen
+        self._restarts_seen = self.estimator.restarts
+        if est.usable and self.last_good is not None and not restarted:
+            jump = abs(est.estimate.mass_kg - self.last_good.estimate.mass_kg)
+            if jump > self.policy.diverge_mass_kg:
+                est = dataclasses.replace(est, valid=False, note=f"diverged by {jump:.2f} kg from the last good")
+        out.estimate = est
+        if est.usable:
+            self.last_good = est
+        elif est.confident:
+            out.log.append(f"estimate not used: {est.note}; keeping the last good one")
+
+    def payload_of(self, est: WindowEstimate) -> Payload | None:
+        e = est.estimate
+        if e.payload_mass_kg < self.policy.min_payload_kg:
+            return None
+        return Payload(float(e.payload_mass_kg), (float(e.payload_pos_body_m[0]), float(e.payload_pos_body_m[1])))
+
+    def _decide(self, now_s: float, est: WindowEstimate, out: Step) -> None:
+        if self.moving or self._arrived_pending:
+            return
+        p = self.policy
+        payload = self.payload_of(est)
+        warm = None if self._result is None else np.asarray(self._result.theta_rad)
+        try:
+            result = optimal_morphology(self.spec, payload or Payload.none(), warm_start=warm)
+        except BenchError as exc:
+            out.log.append(f"no morphology for the estimated payload: {exc}; holding")
+            return
+        here = evaluate(self.spec, np.asarray(self.theta_meas_rad), payload)
+        saving_w = float(here.power_w) - float(result.figures.power_w)
+        reason = self._why_move(est, saving_w, float(here.power_w))
+        goal = tuple(float(t) for t in result.theta_rad)
+        there = max(abs(a - b) for a, b in zip(goal, self.theta_meas_rad, strict=True)) < p.arrived_tol_rad
+        if not reason or there:
+            if reason or self.basis is None:
+                self.basis, self._result = est, result  # the model pushed follows the new estimate
+            why_not = "already at the optimum for this estimate" if there else "estimate within its noise"
+            out.decision = self._record(now_s, False, f"held: {why_not}", result, saving_w)
+            return
+        self.basis = est
+        self._result = result
+        self.goal_rad = goal
+        self._arrived_pending = True
+        self.estimator.reset()
+        out.move_rad = goal
+        out.decision = self._record(now_s, True, reason, result, saving_w)
+
+    def _why_move(self, est: WindowEstimate, saving_w: float, power_here_w: float) -> str:
+        p = self.policy
+        if self.basis is None:
+            return "first estimate"
+        b = self.basis
+        dm = abs(est.estimate.mass_kg - b.estimate.mass_kg)
+        dc = float(np.linalg.norm(np.asarray(est.estimate.cog_body_m[:2]) - np.asarray(b.estimate.cog_body_m[:2])))
+        m_noise = max(p.min_mass_change_kg, p.noise_sigmas * math.hypot(est.mass_sigma_kg, b.mass_sigma_kg))
+        c_noise = max(p.min_cog_change_m, p.noise_sigmas * math.hypot(est.cog_sigma_m, b.cog_sigma_m))
+        if dm > m_noise:
+            return f"estimate changed: mass by {dm:.3f} kg > noise {m_noise:.3f} kg"
+        if dc > c_noise:
+            return f"estimate changed: CoG by {1000 * dc:.1f} mm > noise {1000 * c_noise:.1f} mm"
+        if power_here_w > 0 and saving_w / power_here_w >= p.min_saving_rel:
+            return f"predicted saving {saving_w:.2f} W ({100 * saving_w / power_here_w:.1f} %)"
+        return ""
+
+    def _push(self, now_s: float, out: Step, *, force: bool) -> None:
+        """Keep the flight controller's model equal to the measured arms and the estimate."""
+        est = self.basis or self.last_good
+        if est is None:
+            return
+        theta = np.asarray(self.theta_meas_rad)
+        arrived = self._arrived_pending and self._at_goal()
+        if not (arrived or force or now_s >= self._next_push_s):
+            return
+        values = controller_params(self.spec, theta, self.payload_of(est))
+        if arrived or force:
+            self._arrived_pending = False
+            out.final = True
+            out.push = values
+            self._next_push_s = now_s + self.policy.push_period_s
+            return
+        changed = {k: v for k, v in values.items() if k not in self._sent or abs(v - self._sent[k]) > _tolerance(k)}
+        if changed:
+            out.push = changed
+            self._next_push_s = now_s + self.policy.push_period_s
+
+    def _at_goal(self) -> bool:
+        if self.goal_rad is None or self.moving:
+            return False
+        tol = self.policy.arrived_tol_rad
+        return all(abs(a - b) <= tol for a, b in zip(self.goal_rad, self.theta_meas_rad, strict=True))
+
+    def _record(
+        self, now_s: float, move: bool, reason: str, result: MorphologyResult | None, saving_w: float
+    ) -> Decision:
+        theta = tuple(float(t) for t in result.theta_rad) if result is not None else self.theta_meas_rad
+        d = Decision(now_s, move, reason, theta, self.theta_meas_rad, result, saving_w)
+        self.decisions.append(d)
+        return d

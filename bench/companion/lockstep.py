@@ -1,0 +1,77 @@
+"""The companion's decision object inside the lockstep simulation: no MAVLink, no Dynamixel.
+
+:class:`LockstepCompanion` reads what the real links would carry from the simulated vehicle's
+snapshot (its *estimates* and the normalised motor outputs, never the truth), converts the outputs
+to thrust with ``CA_ROTORn_CT`` exactly as the shell does, and applies the decisions directly
+(:meth:`SimVehicle.command_arms`, :meth:`SimVehicle.set_param`). Poll it from a lockstep script
+every tick; it samples at :attr:`rate_hz` of sim time.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+from bench.companion.decision import Companion, Step
+from bench.companion.samples import ArmsSample, FlightSample
+
+if TYPE_CHECKING:
+    from bench.sim.vehicle.snapshot import VehicleSnapshot
+    from bench.sim.vehicle.vehicle import SimVehicle
+
+
+def thrust_from_outputs(outputs: tuple[float, ...], ct_n: tuple[float, ...]) -> tuple[float, float, float, float]:
+    """Rotor thrust from PX4's normalised outputs: f_i = CA_ROTORi_CT u_i^2 (N)."""
+    f = [ct * min(max(u, 0.0), 1.0) ** 2 for u, ct in zip(outputs, ct_n, strict=False)]
+    return (f[0], f[1], f[2], f[3])
+
+
+def flight_sample(state: VehicleSnapshot, ct_n: tuple[float, ...]) -> FlightSample:
+    """What MAVLink would carry of ``state``: estimates and outputs only."""
+    roll, pitch, _yaw = state.euler_rad
+    return FlightSample(
+        time_s=state.time_s,
+        rotor_thrust_n=thrust_from_outputs(state.actuator_output, ct_n),
+        roll_rad=roll,
+        pitch_rad=pitch,
+        rates_body_rad_s=state.rates_body_rad_s,
+        vel_ned_m_s=state.vel_ned_m_s,
+        airborne=state.armed and state.in_air,
+    )
+
+
+class LockstepCompanion:
+    """Runs a :class:`Companion` against a :class:`SimVehicle` stepped in lockstep."""
+
+    def __init__(self, companion: Companion, rate_hz: float = 50.0, on_step: Callable[[Step], None] | None = None):
+        self.companion = companion
+        self.rate_hz = rate_hz
+        self.on_step = on_step
+        self._next_s = 0.0
+
+    def poll(self, vehicle: SimVehicle) -> Step | None:
+        t = vehicle.time_s
+        if t + 1e-9 < self._next_s:
+            return None
+        self._next_s = t + 1.0 / self.rate_hz
+        state = vehicle.state
+        ct = tuple(float(vehicle.params[f"CA_ROTOR{n}_CT"]) for n in range(4))
+        c = self.companion
+        c.on_flight(flight_sample(state, ct))
+        if c.mode != "fixed":
+            goal = state.theta_goal_rad
+            moving = any(abs(a - b) > 1e-4 for a, b in zip(goal, state.theta_meas_rad, strict=True))
+            th = state.theta_meas_rad
+            c.on_arms(ArmsSample(t, (th[0], th[1], th[2], th[3]), moving))
+        step = c.step(t)
+        if step.move_rad is not None:
+            vehicle.command_arms(step.move_rad)
+        if step.hold:
+            vehicle.command_arms(state.theta_meas_rad)
+        if step.push:
+            for name, value in step.push.items():
+                vehicle.set_param(name, value)
+            c.confirmed(step.push)
+        if self.on_step is not None:
+            self.on_step(step)
+        return step

@@ -1,0 +1,60 @@
+"""Open the companion's devices from connection strings and run the loop (``bench companion``)."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+from bench.companion.decision import MODES, Companion, Mode
+from bench.companion.link import CompanionLink
+from bench.companion.shell import CompanionShell
+from bench.connect import open_arms
+from bench.devices.arms.base import ArmSet
+from bench.devices.uri import MAVLINK_SCHEMES, parse
+from bench.errors import UserError
+from bench.telemetry.recorder import Recorder
+from bench.vehicles import load_vehicle
+
+
+def check_mode(mode: str) -> Mode:
+    if mode not in MODES:
+        raise UserError(f"--mode must be one of {', '.join(MODES)}, got {mode!r}", field="mode")
+    return mode
+
+
+@contextlib.contextmanager
+def open_companion(
+    vehicle_url: str,
+    arms_url: str | None,
+    mode: str = "adaptive",
+    *,
+    recorder: Recorder | None = None,
+    timeout_s: float = 15.0,
+    echo: Callable[[str], None] | None = None,
+) -> Iterator[CompanionShell]:
+    """``with open_companion(...) as shell: shell.run()``: the link and the arms are closed after."""
+    checked = check_mode(mode)
+    parse(vehicle_url, allowed=MAVLINK_SCHEMES)  # one-line error for a bad URL before anything opens
+    if checked == "fixed" and arms_url is not None:
+        raise UserError("--mode fixed has no arm servos: leave out --arms", field="arms")
+    if checked != "fixed" and arms_url is None:
+        raise UserError(f"--mode {checked} needs the arm servos: give --arms URL", field="arms")
+    spec = load_vehicle()
+    with contextlib.ExitStack() as stack:
+        arms: ArmSet | None = None
+        if arms_url is not None:
+            arms = stack.enter_context(open_arms(arms_url, spec=spec, recorder=recorder))
+        link = CompanionLink.connect(vehicle_url, timeout_s=timeout_s)
+        stack.callback(link.close)
+        yield CompanionShell(Companion(spec, checked), link, arms, recorder=recorder, echo=echo)
+
+
+def companion_recorder(path: Path, mode: str, vehicle_url: str, arms_url: str | None) -> Recorder:
+    """A recorder for the companion's own log: the vehicle TOML and its settings as metadata."""
+    from bench.telemetry.metadata import standard_metadata
+    from bench.vehicles import vehicle_toml_text
+
+    spec = {"companion": {"mode": mode, "vehicle": vehicle_url, "arms": arms_url or ""}}
+    metadata, attachments = standard_metadata(vehicle_toml_text(), spec=spec)
+    return Recorder(path, metadata, attachments)

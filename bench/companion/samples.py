@@ -1,0 +1,47 @@
+"""What the companion's decision object takes in: plain samples, no I/O.
+
+The shell (:mod:`bench.companion.shell`) fills them from MAVLink and the Dynamixel driver; the
+lockstep simulation can fill them from the simulated vehicle directly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class FlightSample:
+    """The flight controller's state at one instant (MAVLink: ACTUATOR_OUTPUT_STATUS, ATTITUDE,
+    LOCAL_POSITION_NED, EXTENDED_SYS_STATE)."""
+
+    #: seconds on the companion's clock
+    time_s: float
+    #: per-rotor thrust, N (paper rotor i = index i - 1), from the outputs through the rotor model
+    rotor_thrust_n: tuple[float, float, float, float]
+    #: roll, pitch (rad, the autopilot's estimate)
+    roll_rad: float
+    pitch_rad: float
+    #: body rates p, q, r (rad/s)
+    rates_body_rad_s: tuple[float, float, float]
+    #: velocity, NED (m/s)
+    vel_ned_m_s: tuple[float, float, float]
+    #: in the air (MAV_LANDED_STATE_IN_AIR) and armed
+    airborne: bool
+
+    @property
+    def tilt_rad(self) -> float:
+        """Angle between the body z axis and the vertical."""
+        return math.acos(max(-1.0, min(1.0, math.cos(self.roll_rad) * math.cos(self.pitch_rad))))
+
+
+@dataclass(frozen=True)
+class ArmsSample:
+    """The arm servos at one poll (the Dynamixel driver's :class:`~bench.devices.arms.base.ArmsState`)."""
+
+    time_s: float
+    #: measured arm angles, rad, the paper's theta_i (last good reading for a silent servo)
+    theta_meas_rad: tuple[float, float, float, float]
+    moving: bool
+    #: arms (1..4) whose servo faulted or went silent
+    faulted_arms: tuple[int, ...] = ()

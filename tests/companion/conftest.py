@@ -1,0 +1,114 @@
+"""The companion on the simulated bench, through the real links only.
+
+The simulated autopilot runs in the test process (its truth is read from the simulator's objects,
+only to score); the companion is ``bench companion`` in a process of its own, on its own MAVLink
+endpoint and on the Dynamixel twin's pty; the flight script flies through MAVSDK (``VehicleLink``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bench.devices.uri import free_udp_port
+from bench.sim.attached import DxlBusDevice
+from bench.sim.sitl import Sitl, SitlConfig, build_sitl
+from bench.telemetry.reader import open_recording
+
+
+@dataclasses.dataclass
+class SimBench:
+    sitl: Sitl
+    dxl: DxlBusDevice
+    script_url: str
+    companion_url: str
+    dxl_path: Path
+
+    def truth(self):
+        return self.sitl.vehicle.state
+
+
+@contextlib.contextmanager
+def sim_bench(tmp_path: Path, **config) -> Iterator[SimBench]:
+    """The simulated vehicle with two MAVLink endpoints (script, companion) and the servo twin."""
+    p_script, p_companion = free_udp_port(), free_udp_port()
+    dxl = DxlBusDevice(tmp_path / "dxl")
+    cfg = SitlConfig(
+        mavlink=(f"udpout://127.0.0.1:{p_script}", f"udpout://127.0.0.1:{p_companion}"), devices=(dxl,), **config
+    )
+    sitl, _ = build_sitl(cfg)
+    with sitl:
+        yield SimBench(sitl, dxl, f"udpin://127.0.0.1:{p_script}", f"udpin://127.0.0.1:{p_companion}", dxl.link_path)
+
+
+@contextlib.contextmanager
+def companion_process(bench: SimBench, record: Path, mode: str = "adaptive") -> Iterator[subprocess.Popen]:
+    """``bench companion`` in its own process; stopped with Ctrl-C (SIGINT) at the end."""
+    args = [sys.executable, "-m", "bench.cli", "companion", "--vehicle", bench.companion_url, "--mode", mode]
+    if mode != "fixed":
+        args += ["--arms", f"serial://{bench.dxl_path}"]
+    proc = subprocess.Popen([*args, "--record", str(record)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("companion ready"), proc.stderr.read() if proc.poll() is not None else line
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+        try:
+            proc.communicate(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.communicate()
+
+
+class TruthSampler:
+    """Samples the simulator's truth at ``rate_hz`` on a thread (wall time, sim state)."""
+
+    def __init__(self, bench: SimBench, rate_hz: float = 20.0) -> None:
+        self.bench = bench
+        self.period_s = 1.0 / rate_hz
+        self.samples: list[tuple[float, object]] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            self.samples.append((time.time(), self.bench.truth()))
+            self._stop.wait(self.period_s)
+
+    def __enter__(self) -> TruthSampler:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+
+    def between(self, t0: float, t1: float) -> list:
+        return [s for t, s in self.samples if t0 <= t <= t1]
+
+
+def topic(path: Path, name: str) -> list[tuple[float, object]]:
+    """(wall time s, message) of one topic of a recording."""
+    rec = open_recording(path)
+    return [(entry[1] / 1e9, entry[-1]) for entry in rec.messages(topics=[name])]
+
+
+def mean_thrusts(states: list) -> np.ndarray:
+    return np.mean([s.rotor_thrust_n for s in states], axis=0)
+
+
+@pytest.fixture
+def companion_bench(tmp_path):
+    return tmp_path
