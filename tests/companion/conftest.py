@@ -18,12 +18,13 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from bench.devices.uri import free_udp_port
 from bench.sim.attached import DxlBusDevice
 from bench.sim.sitl import Sitl, SitlConfig, build_sitl
 from bench.telemetry.reader import open_recording
+from bench.telemetry.recorder import Recorder
+from bench.trials.sample_flights import SnapshotDevice
 
 
 @dataclasses.dataclass
@@ -39,15 +40,21 @@ class SimBench:
 
 
 @contextlib.contextmanager
-def sim_bench(tmp_path: Path, **config) -> Iterator[SimBench]:
-    """The simulated vehicle with two MAVLink endpoints (script, companion) and the servo twin."""
+def sim_bench(tmp_path: Path, truth_record: Path | None = None, **config) -> Iterator[SimBench]:
+    """The simulated vehicle with two MAVLink endpoints (script, companion) and the servo twin;
+    with ``truth_record`` the simulator's own topics (``/sim/truth`` ...) are recorded there."""
     p_script, p_companion = free_udp_port(), free_udp_port()
     dxl = DxlBusDevice(tmp_path / "dxl")
-    cfg = SitlConfig(
-        mavlink=(f"udpout://127.0.0.1:{p_script}", f"udpout://127.0.0.1:{p_companion}"), devices=(dxl,), **config
-    )
-    sitl, _ = build_sitl(cfg)
-    with sitl:
+    with contextlib.ExitStack() as stack:
+        devices: list = [dxl]
+        if truth_record is not None:
+            rec = stack.enter_context(Recorder(truth_record))
+            devices.append(SnapshotDevice(rec, 20.0))
+        cfg = SitlConfig(
+            mavlink=(f"udpout://127.0.0.1:{p_script}", f"udpout://127.0.0.1:{p_companion}"), devices=devices, **config
+        )
+        sitl, _ = build_sitl(cfg)
+        stack.enter_context(sitl)
         yield SimBench(sitl, dxl, f"udpin://127.0.0.1:{p_script}", f"udpin://127.0.0.1:{p_companion}", dxl.link_path)
 
 
@@ -108,7 +115,3 @@ def topic(path: Path, name: str) -> list[tuple[float, object]]:
 def mean_thrusts(states: list) -> np.ndarray:
     return np.mean([s.rotor_thrust_n for s in states], axis=0)
 
-
-@pytest.fixture
-def companion_bench(tmp_path):
-    return tmp_path
