@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Sequence
 from contextlib import asynccontextmanager
 from pathlib import Path
 
@@ -208,15 +208,18 @@ async def sim_link(
     recorder: Recorder | None = None,
     limits: FlightLimits = FlightLimits(),
     timeout_s: float = 15.0,
+    extra_mavlink: Sequence[str] = (),
 ) -> AsyncIterator[tuple[VehicleLink, Sitl]]:
     """Run the simulated autopilot of ``config`` in this process on a free UDP port, with a link to it.
 
-    ``config.mavlink`` is replaced by that one endpoint; ``config.recorder`` (the sim's MAVLink
+    ``config.mavlink`` is replaced by that endpoint and ``extra_mavlink`` (e.g. a companion's
+    ``udpout://`` endpoint); ``config.recorder`` (the sim's MAVLink
     frames) and ``recorder`` (the link's commands and telemetry) may be the same recorder.
     The sim runs on its own thread; leaving the block closes the link, then stops the sim.
     """
     port = free_udp_port()
-    sitl, _unused_params = build_sitl(dataclasses.replace(config, mavlink=(f"udpout://127.0.0.1:{port}",)))
+    own = f"udpout://127.0.0.1:{port}"
+    sitl, _unused_params = build_sitl(dataclasses.replace(config, mavlink=(own, *extra_mavlink)))
     try:
         with sitl:
             link = await VehicleLink.connect(

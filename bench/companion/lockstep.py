@@ -13,7 +13,18 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from bench.companion.decision import Companion, Step
+from bench.companion.records import (
+    ESTIMATE_TOPIC,
+    LOG_TOPIC,
+    MORPHOLOGY_TOPIC,
+    PARAMS_TOPIC,
+    decision_message,
+    estimate_message,
+    log_message,
+    param_message,
+)
 from bench.companion.samples import ArmsSample, FlightSample
+from bench.telemetry.recorder import Recorder
 
 if TYPE_CHECKING:
     from bench.sim.vehicle.snapshot import VehicleSnapshot
@@ -41,12 +52,26 @@ def flight_sample(state: VehicleSnapshot, ct_n: tuple[float, ...]) -> FlightSamp
 
 
 class LockstepCompanion:
-    """Runs a :class:`Companion` against a :class:`SimVehicle` stepped in lockstep."""
+    """Runs a :class:`Companion` against a :class:`SimVehicle` stepped in lockstep.
 
-    def __init__(self, companion: Companion, rate_hz: float = 50.0, on_step: Callable[[Step], None] | None = None):
+    With a ``recorder`` its estimates, decisions and parameter pushes are recorded as the shell
+    records them, at log time ``t0_ns`` + sim time (``run_lockstep``'s ``start_time_ns``).
+    """
+
+    def __init__(
+        self,
+        companion: Companion,
+        rate_hz: float = 50.0,
+        on_step: Callable[[Step], None] | None = None,
+        *,
+        recorder: Recorder | None = None,
+        t0_ns: int = 0,
+    ) -> None:
         self.companion = companion
         self.rate_hz = rate_hz
         self.on_step = on_step
+        self.recorder = recorder
+        self.t0_ns = t0_ns
         self._next_s = 0.0
 
     def poll(self, vehicle: SimVehicle) -> Step | None:
@@ -72,6 +97,20 @@ class LockstepCompanion:
             for name, value in step.push.items():
                 vehicle.set_param(name, value)
             c.confirmed(step.push)
+        if self.recorder is not None:
+            self._record(step, self.t0_ns + round(t * 1e9))
         if self.on_step is not None:
             self.on_step(step)
         return step
+
+    def _record(self, step: Step, t_ns: int) -> None:
+        rec = self.recorder
+        assert rec is not None
+        if step.estimate is not None:
+            rec.write(ESTIMATE_TOPIC, estimate_message(step.estimate, t_ns), t_ns)
+        if step.decision is not None:
+            rec.write(MORPHOLOGY_TOPIC, decision_message(step.decision, t_ns), t_ns)
+        for name, value in (step.push or {}).items():
+            rec.write(PARAMS_TOPIC, param_message(name, value, "ok", t_ns), t_ns)
+        for text in step.log:
+            rec.write(LOG_TOPIC, log_message(text, t_ns), t_ns)

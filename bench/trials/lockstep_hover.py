@@ -1,14 +1,16 @@
 """The lockstep hover: arm, take off to ``MIS_TAKEOFF_ALT`` and hold, as fast as the machine goes.
 
 No wall clock and no MAVLink: the script drives :class:`~bench.sim.vehicle.SimVehicle` directly
-through :func:`bench.sim.lockstep.run_lockstep` (``bench sim --lockstep SECONDS``). With a payload
-and the adaptive controller it pushes what a companion that knows the payload would: the eq (13)
-mass properties at the current arms. The hold error is measured over the second half.
+through :func:`bench.sim.lockstep.run_lockstep` (``bench sim --lockstep SECONDS``). The companion's
+decision object runs beside it (:class:`bench.companion.lockstep.LockstepCompanion`): adaptive when
+the firmware's controller is (``MQ_CTRL_MODE`` 1), estimate-only otherwise, nothing on the fixed
+vehicle. The hold error is measured over the second half.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -17,13 +19,14 @@ from typing import Any
 
 import numpy as np
 
+from bench.companion.decision import Companion, Mode
+from bench.companion.lockstep import LockstepCompanion
 from bench.errors import UserError
-from bench.model.vehicle import Payload
 from bench.sim.lockstep import LockstepResult, run_lockstep
 from bench.sim.sitl import SitlConfig, build_vehicle
 from bench.sim.vehicle.vehicle import SimVehicle
 from bench.telemetry.recorder import Recorder
-from bench.trials.sample_flights import companion_params, flight_recorder
+from bench.trials.sample_flights import flight_recorder
 from bench.vehicles import load_vehicle
 
 MAX_DURATION_S = 3600.0
@@ -45,16 +48,15 @@ def run_lockstep_hover(config: SitlConfig, duration_s: float, record: Path | Non
             f"--lockstep must be a number of seconds in (0, {MAX_DURATION_S:g}], got {duration_s:g}", field="lockstep"
         )
     vehicle, _table, _added = build_vehicle(config)
-    if config.payload_mass_kg > 0 and vehicle.get_param("MQ_CTRL_MODE") == 1:
-        # what the companion pushes for a known payload: the eq (13) mass properties at these arms
-        payload = Payload(config.payload_mass_kg, config.payload_at_m)
-        for name, value in companion_params(load_vehicle(), vehicle.state.theta_meas_rad, payload).items():
-            vehicle.set_param(name, value)
+    mode: Mode = "adaptive" if vehicle.get_param("MQ_CTRL_MODE") == 1 else "estimate-only"
+    companion = Companion(load_vehicle(), "fixed" if config.vehicle == "fixed" else mode)
+    t0_ns = time.time_ns()
     alt_m = float(vehicle.get_param("MIS_TAKEOFF_ALT") or 2.5)
     hold_ned_m = np.asarray(vehicle.state.home_pos_ned_m) + np.array([0.0, 0.0, -alt_m])
     errors_m: list[float] = []
 
     def script(t_s: float, v: SimVehicle) -> None:
+        loop.poll(v)
         if t_s == 0.0:
             v.arm()
             v.takeoff(alt_m)
@@ -71,7 +73,8 @@ def run_lockstep_hover(config: SitlConfig, duration_s: float, record: Path | Non
         "payload_at_m": list(config.payload_at_m),
     }
     with _recorder(record, spec) as rec:
-        result = run_lockstep(vehicle, duration_s, recorder=rec, record_every=10, script=script)
+        loop = LockstepCompanion(companion, recorder=rec, t0_ns=t0_ns)
+        result = run_lockstep(vehicle, duration_s, recorder=rec, record_every=10, script=script, start_time_ns=t0_ns)
     rms_m = math.sqrt(sum(e * e for e in errors_m) / len(errors_m)) if errors_m else math.nan
     return LockstepHover(result, rms_m)
 

@@ -11,45 +11,42 @@ takes both sides of the flight:
 
 - the vehicle link: ``/vehicle/command`` (every command and its outcome), ``/vehicle/state``,
   ``/vehicle/rotors`` and ``/vehicle/mode`` (MAVSDK telemetry);
-- the simulator: ``/sim/truth_state``, ``/sim/truth``, ``/arms/state``, ``/vehicle/controller``,
+- the simulator: ``/sim/truth_state``, ``/sim/truth``, ``/vehicle/controller``,
   ``/vehicle/setpoint`` (:class:`SnapshotDevice`, 50 Hz of sim time) and ``/mavlink`` (commands,
   acks, parameters, text);
-- the script: ``/arms/command`` (arm goals).
+- the companion (:mod:`bench.companion`, on its own MAVLink endpoint and on the Dynamixel twin's
+  pty, as on the vehicle): ``/companion/estimate``, ``/companion/morphology``,
+  ``/companion/params``, ``/arms/command``, ``/arms/state``, ``/arms/servos``, ``/log``.
 
 with :func:`~bench.telemetry.metadata.standard_metadata`: the vehicle TOML, the plan
 (:meth:`FlightPlan.spec`) and the firmware ``.params`` file attached.
 
 The flights themselves (:func:`fly_hover`, :func:`fly_grasp`) are written against
 :class:`~bench.devices.vehicle.base.Vehicle`, so they fly a replay of their own recording too.
-In the grasp flight the script plays the companion with what it knows rather than estimates:
-the mass properties it pushes (``MQ_MASS``, ``MQ_COG_X/Y``, ``MQ_J**``, eq (13)) are the model's
-for the known object (``spec.payload.grasp_*``) at the optimal morphology (eq (10), exact
-solver), and it turns the arms with the simulator's ``command_arms`` in this process: no
-Dynamixel link is used.
+They only fly: the companion estimates the payload, chooses the morphology, moves the arms and
+updates the flight controller on its own (``docs/companion.md``).
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
-import math
+import tempfile
+import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
-import numpy as np
-
+from bench.companion.run import open_companion
 from bench.connect import sim_link
-from bench.devices.arms.base import clamp_goals
-from bench.devices.arms.records import command_message as arms_command_message
+from bench.devices.uri import free_udp_port
 from bench.devices.vehicle.base import Vehicle
 from bench.errors import UserError
-from bench.model.geometry import X_CONFIG_RAD
-from bench.model.mass import mass_properties
-from bench.model.morphology import optimal_morphology
-from bench.model.vehicle import Payload, VehicleSpec
+from bench.model.vehicle import VehicleSpec
+from bench.sim.attached import DxlBusDevice
 from bench.sim.lockstep import SnapshotRecorder
 from bench.sim.mavlink.params import FIRMWARE_PARAMS
 from bench.sim.sitl import SitlConfig
@@ -66,10 +63,8 @@ log = logging.getLogger(__name__)
 
 KINDS = ("hover", "grasp")
 #: what the simulator side records; the vehicle link records /vehicle/state, /vehicle/rotors, /vehicle/mode
-SIM_TOPICS = ("/sim/truth_state", "/sim/truth", "/arms/state", "/vehicle/controller", "/vehicle/setpoint")
-ARMS_COMMAND_TOPIC = "/arms/command"
-#: moves the arms to four angles (rad, arms 1..4)
-MoveArms = Callable[[Sequence[float]], object]
+#: (``/arms/state`` comes from the companion's Dynamixel driver: what the servos report)
+SIM_TOPICS = ("/sim/truth_state", "/sim/truth", "/vehicle/controller", "/vehicle/setpoint")
 
 
 @dataclass(frozen=True)
@@ -82,16 +77,17 @@ class FlightPlan:
     position_tolerance_m: float = 0.15
     #: hover: the offboard hold
     hold_s: float = 10.0
-    #: grasp: hover before the grab; with the object at the optimal morphology; after the restore
-    settle_s: float = 3.0
-    carry_s: float = 6.0
-    after_s: float = 4.0
-    #: grasp: from the grab (release) to the new parameters, as a companion's estimator would take
-    react_s: float = 1.0
+    #: grasp: hover before the grab, carrying, after the release (long enough for the companion:
+    #: an estimate, a move, a settled estimate; docs/companion.md)
+    settle_s: float = 12.0
+    carry_s: float = 14.0
+    after_s: float = 12.0
     pickup_mass_kg: float = 0.0
     pickup_at_m: tuple[float, float] = (0.0, 0.0)
     #: sim-side snapshot rate (sim time)
     snapshot_rate_hz: float = 50.0
+    #: the companion's mode (bench.companion.decision.MODES)
+    companion: str = "adaptive"
 
     @classmethod
     def sample(cls, kind: str, seed: int = 1, spec: VehicleSpec | None = None) -> FlightPlan:
@@ -121,25 +117,15 @@ async def fly_hover(vehicle: Vehicle, plan: FlightPlan) -> None:
         await vehicle.land()
 
 
-async def fly_grasp(vehicle: Vehicle, plan: FlightPlan, spec: VehicleSpec, move_arms: MoveArms) -> None:
-    """Hover, grab the object, morph for it, carry it, release it, morph back, land.
-
-    After the grab (and after the release) the companion's part: ``move_arms`` to the optimal
-    morphology (X after the release) and push the model's mass properties (eq (13)) there.
-    """
-    payload = Payload(plan.pickup_mass_kg, plan.pickup_at_m)
-    carry_rad = optimal_morphology(spec, payload).theta_rad  # eq (10)
+async def fly_grasp(vehicle: Vehicle, plan: FlightPlan) -> None:
+    """Hover, grab the object, carry it, release it, hover on, land (the companion morphs meanwhile)."""
     await vehicle.wait_healthy()
     async with vehicle.flight_guard():
         await _climb_to_hover(vehicle, plan)
         await vehicle.sleep(plan.settle_s)
         await vehicle.gripper(True)
-        await vehicle.sleep(plan.react_s)
-        await morph(vehicle, spec, carry_rad, payload, move_arms)
         await vehicle.sleep(plan.carry_s)
         await vehicle.gripper(False)
-        await vehicle.sleep(plan.react_s)
-        await morph(vehicle, spec, X_CONFIG_RAD, None, move_arms)
         await vehicle.sleep(plan.after_s)
         await vehicle.stop_offboard()
         await vehicle.land()
@@ -150,40 +136,6 @@ async def _climb_to_hover(vehicle: Vehicle, plan: FlightPlan) -> None:
     await vehicle.takeoff(-plan.hover_ned_m[2])
     await vehicle.start_offboard(plan.hover_ned_m)
     await vehicle.wait_position(plan.hover_ned_m, tolerance_m=plan.position_tolerance_m)
-
-
-async def morph(
-    vehicle: Vehicle,
-    spec: VehicleSpec,
-    theta_rad: Sequence[float] | np.ndarray,
-    payload: Payload | None,
-    move_arms: MoveArms,
-) -> None:
-    """Turn the arms to ``theta_rad`` and tell the autopilot the new geometry and mass properties."""
-    theta = [float(t) for t in theta_rad]
-    move_arms(theta)
-    for name, value in companion_params(spec, theta, payload).items():
-        await vehicle.set_param(name, value)
-
-
-def companion_params(spec: VehicleSpec, theta_rad: Sequence[float], payload: Payload | None) -> dict[str, float]:
-    """``MQ_*`` parameters for arms at ``theta_rad`` carrying ``payload``: mass, CoG, inertia (eq (13)), arms."""
-    theta = np.asarray(theta_rad, dtype=float)
-    mp = mass_properties(spec, theta, payload)
-    j = np.asarray(mp.inertia_body_kg_m2)
-    params = {
-        "MQ_MASS": float(mp.mass_kg),
-        "MQ_COG_X": float(mp.cog_body_m[0]),
-        "MQ_COG_Y": float(mp.cog_body_m[1]),
-        "MQ_JXX": float(j[0, 0]),
-        "MQ_JYY": float(j[1, 1]),
-        "MQ_JZZ": float(j[2, 2]),
-        "MQ_JXY": float(j[0, 1]),
-        "MQ_JXZ": float(j[0, 2]),
-        "MQ_JYZ": float(j[1, 2]),
-    }
-    params.update({f"MQ_ARM{n + 1}_DEG": math.degrees(float(t)) for n, t in enumerate(theta)})
-    return params
 
 
 # --- recording on the simulated bench ------------------------------------------------------
@@ -231,30 +183,42 @@ def flight_recorder(path: Path, trial_spec: dict[str, Any]) -> Recorder:
     return Recorder(path, metadata, attachments)
 
 
-def record_flight(plan: FlightPlan, out: Path, spec: VehicleSpec | None = None) -> RecordingSummary:
-    """Fly ``plan`` on the simulated bench and record it to ``out``; the recording's summary."""
-    spec = spec or load_vehicle()
-    with flight_recorder(out, plan.spec()) as rec:
+def record_flight(plan: FlightPlan, out: Path) -> RecordingSummary:
+    """Fly ``plan`` on the simulated bench, with the companion, and record it to ``out``; the summary."""
+    with flight_recorder(out, plan.spec()) as rec, tempfile.TemporaryDirectory(prefix="bench-dxl-") as tmp:
+        dxl = DxlBusDevice(Path(tmp) / "dxl")
         config = SitlConfig(
             seed=plan.seed,
             pickup_mass_kg=plan.pickup_mass_kg,
             pickup_at_m=plan.pickup_at_m,
             recorder=rec,
-            devices=(SnapshotDevice(rec, plan.snapshot_rate_hz),),
+            devices=(dxl, SnapshotDevice(rec, plan.snapshot_rate_hz)),
         )
-        asyncio.run(_fly(plan, spec, config, rec))
+        asyncio.run(_fly(plan, config, rec, dxl.link_path))
     return open_recording(out).summary()
 
 
-async def _fly(plan: FlightPlan, spec: VehicleSpec, config: SitlConfig, rec: Recorder) -> None:
-    async with asyncio.timeout(180.0), sim_link(config, recorder=rec) as (link, sitl):
+async def _fly(plan: FlightPlan, config: SitlConfig, rec: Recorder, dxl_path: Path) -> None:
+    companion_port = free_udp_port()
+    async with (
+        asyncio.timeout(240.0),
+        sim_link(config, recorder=rec, extra_mavlink=(f"udpout://127.0.0.1:{companion_port}",)) as (link, _sitl),
+        running_companion(f"udpin://127.0.0.1:{companion_port}", f"serial://{dxl_path}", plan.companion, rec),
+    ):
         if plan.kind == "hover":
             await fly_hover(link, plan)
-            return
+        else:
+            await fly_grasp(link, plan)
 
-        def move_arms(theta_rad: Sequence[float]) -> None:
-            result = clamp_goals(theta_rad, *spec.theta_bounds_rad)
-            sitl.vehicle.command_arms(result.goal_rad)
-            rec.write(ARMS_COMMAND_TOPIC, arms_command_message(result, time.time_ns()))
 
-        await fly_grasp(link, plan, spec, move_arms)
+@asynccontextmanager
+async def running_companion(vehicle_url: str, arms_url: str, mode: str, rec: Recorder) -> AsyncIterator[None]:
+    """The companion's loop on a thread of this process while the block runs (it records into ``rec``)."""
+    with open_companion(vehicle_url, arms_url, mode, recorder=rec) as shell:
+        thread = threading.Thread(target=shell.run, name="companion", daemon=True)
+        thread.start()
+        try:
+            yield
+        finally:
+            shell.stop()
+            await asyncio.to_thread(thread.join, 5.0)

@@ -114,4 +114,3 @@ def topic(path: Path, name: str) -> list[tuple[float, object]]:
 
 def mean_thrusts(states: list) -> np.ndarray:
     return np.mean([s.rotor_thrust_n for s in states], axis=0)
-

@@ -68,7 +68,7 @@ def test_the_estimate_and_the_arms_follow_a_grab_and_a_drop(tmp_path):
     truth = topic(sim_record, "/sim/truth")
     estimates = [(t, m) for t, m in topic(record, "/companion/estimate") if m.confident and m.valid]
     moves = [(t, m) for t, m in topic(record, "/companion/morphology") if m.move]
-    arms = topic(sim_record, "/arms/state")
+    arms = topic(record, "/arms/state")  # what the servos report, through the companion's driver
 
     def true_mass(at: float) -> float:
         return min(truth, key=lambda tm: abs(tm[0] - at))[1].mass_kg

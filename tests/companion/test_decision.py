@@ -62,7 +62,11 @@ def test_the_yaw_coefficients_alternate():
 
 @pytest.mark.parametrize(
     ("theta_deg", "mass_kg", "cog_xy_m"),
-    [((45, 45, 45, 45), 2.0, (0.0, 0.0)), ((70, 20, 10, 80), 3.0, (0.004, 0.051)), ((30, 60, 50, 40), 2.4, (-0.02, 0.03))],
+    [
+        ((45, 45, 45, 45), 2.0, (0.0, 0.0)),
+        ((70, 20, 10, 80), 3.0, (0.004, 0.051)),
+        ((30, 60, 50, 40), 2.4, (-0.02, 0.03)),
+    ],
 )
 def test_estimate_is_exact_on_noiseless_hover_thrusts(theta_deg, mass_kg, cog_xy_m):
     theta = np.radians(theta_deg)
@@ -160,7 +164,7 @@ def test_a_grab_restarts_the_window_and_the_arms_follow():
         return loaded(t, theta) if t >= 20.0 else empty(t, theta)
 
     c = Companion(SPEC)
-    moves, theta = _drive(c, world, 40.0, noise_n=0.1, seed=2)
+    moves, _theta = _drive(c, world, 40.0, noise_n=0.1, seed=2)
     assert c.estimator.restarts >= 1
     after = [d for t, d in moves if t >= 20.0]
     assert after and after[0].reason.startswith("estimate changed: mass")

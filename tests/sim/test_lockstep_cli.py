@@ -18,7 +18,7 @@ def test_lockstep_hover_with_payload_is_recorded_and_holds(tmp_path: Path) -> No
         [
             *BENCH,
             "--lockstep",
-            "12",
+            "30",
             "--payload-mass",
             "1",
             "--payload-at",
@@ -35,10 +35,12 @@ def test_lockstep_hover_with_payload_is_recorded_and_holds(tmp_path: Path) -> No
     )
     assert run.returncode == 0, run.stderr
     rms_cm = float(re.search(r"hold error ([0-9.]+) cm RMS", run.stdout).group(1))
-    assert rms_cm < 5.0  # the adaptive controller with the pushed model holds the 1 kg offset payload
+    assert rms_cm < 5.0  # the companion's estimate pushed, the adaptive controller holds the 1 kg offset payload
     rec = open_recording(out)
     counts = {t: s.count for t, s in rec.summary().topics.items()}
-    assert counts["/sim/truth_state"] == counts["/vehicle/rotors"] == 1200  # 12 s at 100 Hz
+    assert counts["/sim/truth_state"] == counts["/vehicle/rotors"] == 3000  # 30 s at 100 Hz
+    estimates = [m for _, _, m in rec.messages(["/companion/estimate"]) if m.confident and m.valid]
+    assert estimates and abs(estimates[-1].mass_kg - 3.0) < 0.09  # the companion ran: its estimate within 3 %
     assert rec.metadata["spec"]["trial"] == "lockstep_hover" and "spec_toml" in rec.metadata["vehicle"]
     truth = [m for _, _, m in rec.messages(["/sim/truth"])]
     assert abs(truth[-1].mass_kg - 3.0) < 1e-9  # 2 kg vehicle + 1 kg payload

@@ -18,7 +18,6 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from bench.connect import open_vehicle
-from bench.devices.arms.replay import ReplayArms
 from bench.devices.vehicle.params_file import parse_params
 from bench.errors import DeviceTimeout
 from bench.sim.lockstep import SnapshotRecorder
@@ -125,13 +124,23 @@ def test_grasp_shows_the_mass_change_and_the_morphology_for_it() -> None:
     assert held[-1].cog_body_m.y > 0.02  # the object sits on the right (+y)
     assert all(m == pytest.approx(2.0) for m in after)
 
-    # the arms went to the angles pushed as MQ_ARMn_DEG while carrying, and back to X after
-    pushed = {c.text: c.args[0] for t, c in commands(rec) if c.name == "set_param" and t < t_release}
+    # the companion estimated the object, and the flight controller got that (confirmed by the echo)
+    estimates = [(t, m) for _, t, m in rec.messages(["/companion/estimate"]) if m.confident and m.valid]
+    carried = [m for t, m in estimates if t_grab < t < t_release]
+    assert carried and abs(carried[-1].mass_kg - held[-1].mass_kg) / held[-1].mass_kg < 0.03
+    assert abs(carried[-1].cog_body_m.y - held[-1].cog_body_m.y) < 0.005
+    echoed = [(t, c) for _, t, c in rec.messages(["/companion/params"]) if c.result == "ok"]
+    pushed = {c.text: c.args[0] for t, c in echoed if t < t_release}
+    assert pushed["MQ_MASS"] == pytest.approx(carried[-1].mass_kg, rel=0.01)
+
+    # the arms went to the angles pushed as MQ_ARMn_DEG while carrying, and back after the release
     carry_deg = [pushed[f"MQ_ARM{n}_DEG"] for n in range(1, 5)]
     assert max(carry_deg) - min(carry_deg) > 30.0  # an asymmetric morphology
     arms = [(t, np.degrees(m.theta_meas_rad)) for _, t, m in rec.messages(["/arms/state"])]
     assert np.allclose([a for t, a in arms if t <= t_release][-1], carry_deg, atol=0.5)
-    assert np.allclose(arms[-1][1], 45.0, atol=0.5)
+    moves = [(t, m) for _, t, m in rec.messages(["/companion/morphology"]) if m.move]
+    empty_deg = [m for t, m in moves if t < t_grab][-1].theta_deg
+    assert np.allclose(arms[-1][1], empty_deg, atol=0.5)  # the no-payload optimum again
 
     # the adaptive controller, told the new mass properties, brings it back to the hover point
     carry_end = truth_positions(rec, t_release - 1_000_000_000, t_release)
@@ -164,18 +173,14 @@ def test_replaying_the_hover_with_a_different_setpoint_reports_it() -> None:
     assert "diverged" in report and "args: 0.5" in report
 
 
-def test_replaying_the_grasp_checks_the_vehicle_and_the_arm_commands() -> None:
-    rec = open_recording(GRASP)
-    arms = ReplayArms(rec)
-
+def test_replaying_the_grasp_matches_every_vehicle_command() -> None:
     async def replay() -> tuple[str, int, int]:
         async with open_vehicle(f"replay://{GRASP}") as vehicle:
-            await fly_grasp(vehicle, FlightPlan.sample("grasp"), load_vehicle(), arms.move)
+            await fly_grasp(vehicle, FlightPlan.sample("grasp"))
             return vehicle.commands.report(), len(vehicle.commands.divergences), vehicle.commands.missing
 
-    report, divergences, missing = asyncio.run(asyncio.wait_for(replay(), 60))
+    report, divergences, missing = asyncio.run(asyncio.wait_for(replay(), 90))
     assert (divergences, missing) == (0, 0), report
-    assert arms.commands.divergences == [] and len(arms.commands.received) == 2, arms.commands.report()
 
 
 def test_snapshot_recorder_refuses_topics_it_cannot_write(tmp_path: Path) -> None:
