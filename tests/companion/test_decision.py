@@ -9,6 +9,7 @@ thrusts carry the weight and give no moment about the CoG,
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -213,3 +214,36 @@ def test_link_loss_during_a_move_holds_the_arms():
 def test_gates_have_sane_units():
     g = Gates()
     assert 0 < g.tilt_max_rad < math.radians(10) and g.window_s > 1.0 and g.min_samples > 10
+
+
+@pytest.mark.parametrize("mode", ["estimate-only", "fixed"])
+def test_estimate_only_and_fixed_estimate_but_move_and_push_nothing(mode):
+    c = Companion(SPEC, mode)
+    world = _payload_world(1.0, (0.0, 0.15))
+    estimates, actions = 0, 0
+    for k in range(300):
+        t = k * DT_S
+        c.on_arms(arms(t, X_RAD))
+        c.on_flight(flight(t, world(t, X_RAD)))
+        step = c.step(t)
+        estimates += step.estimate is not None
+        actions += step.move_rad is not None or step.push is not None or step.hold
+    assert estimates > 0 and actions == 0
+    assert c.last_good is not None and c.last_good.estimate.mass_kg == pytest.approx(3.0, rel=1e-6)
+
+
+def test_a_diverging_estimate_keeps_the_last_good_one():
+    c = Companion(SPEC)
+    world = _payload_world(1.0, (0.0, 0.15))
+    _drive(c, world, 5.0)
+    good = c.last_good
+    assert good is not None
+    # a 1.5 kg jump that the step detector did not see (fed straight into the window's tail)
+    est = c.estimator.estimate(5.0)
+    assert est is not None
+    jumped = dataclasses.replace(est, estimate=dataclasses.replace(est.estimate, mass_kg=est.estimate.mass_kg + 1.5))
+    c.estimator.estimate = lambda _now: jumped  # type: ignore[method-assign]
+    c.estimator.accepted += 1
+    step = c.step(5.6)
+    assert step.estimate is not None and not step.estimate.valid and "diverged" in step.estimate.note
+    assert c.last_good is good
