@@ -1,38 +1,150 @@
-"""``bench trial hover|grasp``: the sample flights on the simulated bench, recorded to MCAP."""
+"""``bench trial hover|grasp``: scripted flights from a trial spec, on the simulated bench or a real vehicle."""
 
 from __future__ import annotations
 
+import json
+import math
+import time
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
-trial_app = typer.Typer(help="Scripted flights on the simulated vehicle, flown through MAVSDK.", no_args_is_help=True)
+from bench.errors import UserError
 
-RecordOpt = Annotated[Path, typer.Option("--record", "-o", help="the MCAP file to write")]
-SeedOpt = Annotated[int, typer.Option(help="seed of the simulator's noise, gusts and rotor spread")]
+trial_app = typer.Typer(
+    help="Scripted flights (trial specs in trials/*.toml), flown through MAVSDK with the companion.",
+    no_args_is_help=True,
+)
+
+SpecArg = Annotated[Path | None, typer.Argument(help="trial spec TOML (trials/*.toml); flags override it")]
+VehicleOpt = Annotated[str | None, typer.Option(help="morphing | morphing-conventional | fixed")]
+MassOpt = Annotated[float | None, typer.Option("--payload-mass", help="payload mounted from the start, kg")]
+AtOpt = Annotated[tuple[float, float] | None, typer.Option("--payload-at", help="its body x, y in m")]
+DurationOpt = Annotated[float | None, typer.Option("--duration", help="hover: the hold, s")]
+SeedOpt = Annotated[int | None, typer.Option(help="seed of the simulator's noise, gusts and rotor spread")]
+RecordOpt = Annotated[Path | None, typer.Option("--record", "-o", help="the MCAP file (default trial-KIND-TIME.mcap)")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="print the summary as JSON on stdout")]
+ConnectOpt = Annotated[
+    str | None, typer.Option(help="fly a real vehicle or an outside simulator, e.g. udpin://0.0.0.0:14540")
+]
+#: exit status of a trial that ended early for a safety reason (2 is bad input)
+EXIT_ABORTED = 3
 
 
-def _fly(kind: str, record: Path, seed: int) -> None:
-    from bench.trials.sample_flights import FlightPlan, record_flight
+def _run(
+    kind: str,
+    spec_path: Path | None,
+    vehicle: str | None,
+    payload_mass: float | None,
+    payload_at: tuple[float, float] | None,
+    duration: float | None,
+    seed: int | None,
+    record: Path | None,
+    as_json: bool,
+    connect: str | None,
+) -> None:
+    from bench.trials.spec import load_trial_spec
+    from bench.trials.trial import run_trial
 
-    summary = record_flight(FlightPlan.sample(kind, seed), record)
-    size_kb = record.stat().st_size / 1024
-    typer.echo(f"{record}: {summary.message_count} messages over {summary.duration_s:.1f} s, {size_kb:.0f} kB")
-    for topic, t in sorted(summary.topics.items()):
-        typer.echo(f"  {topic:22s} {t.count:6d}  {t.rate_hz:6.1f} Hz")
+    overrides: dict[str, Any] = {
+        "vehicle": vehicle,
+        "seed": seed,
+        "payload.mass_kg": payload_mass,
+        "payload.at_m": payload_at,
+        "flight.hover_s": duration,
+    }
+    spec = load_trial_spec(spec_path, kind=kind, overrides=overrides)
+    out = record or Path(f"trial-{kind}-{time.strftime('%Y%m%d-%H%M%S')}.mcap")
+    if out.exists() and out.is_dir():
+        raise UserError(f"--record {out}: is a directory", field="record")
+    if not out.parent.is_dir():
+        raise UserError(f"cannot create recording {out}: No such file or directory", field="record")
+    summary = run_trial(spec, out, connect=connect, progress=lambda line: typer.echo(line, err=True))
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2, allow_nan=False, default=_finite))
+    else:
+        _table(summary)
+    if summary["aborted"]:
+        typer.echo(f"trial aborted: {summary['aborted']}", err=True)
+        raise typer.Exit(EXIT_ABORTED)
+
+
+def _finite(value: object) -> object:
+    return None if isinstance(value, float) and not math.isfinite(value) else str(value)
+
+
+def _table(summary: dict[str, Any]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{summary['kind']} trial, {summary['vehicle']}, seed {summary['seed']}")
+    table.add_column("figure")
+    table.add_column("value", justify="right")
+
+    def xyz(d: dict[str, float] | None) -> str:
+        return "-" if d is None else " / ".join(f"{100 * d[a]:.1f}" for a in "xyz") + " cm"
+
+    rows = [
+        ("position error RMS x/y/z", xyz(summary.get("position_error_rms_m"))),
+        ("position error max x/y/z", xyz(summary.get("position_error_max_m"))),
+        ("thrust spread (max/min)", _num(summary.get("thrust_spread"), "{:.3f}")),
+        ("mean rotor power", _num(summary.get("mean_power_w"), "{:.0f} W")),
+        ("flight time", _num(summary.get("flight_time_min"), "{:.1f} min")),
+        ("arms", "/".join(f"{t:.1f}" for t in summary.get("theta_deg", [])) + " deg"),
+        ("mass estimate error", _num(summary.get("mass_error_rel"), "{:+.1%}")),
+        ("CoG estimate error", _num(summary.get("cog_error_m"), "{:.1f} m", scale=1.0)),
+        ("recording", summary["recording"]),
+    ]
+    for event in summary.get("events", []):
+        rows.append((f"{event['event']} at {event['t_s']:.1f} s", _event_text(event)))
+    for name, value in rows:
+        table.add_row(name, value)
+    Console(stderr=False).print(table)
+
+
+def _event_text(e: dict[str, Any]) -> str:
+    mass = f"{_num(e['mass_before_kg'], '{:.2f}')} -> {_num(e['mass_after_kg'], '{:.2f}')} kg"
+    return f"{mass}, settled in {_num(e['estimate_settled_s'], '{:.1f} s')}"
+
+
+def _num(value: Any, fmt: str, scale: float = 1.0) -> str:
+    if value is None:
+        return "-"
+    if fmt.endswith(" m"):
+        return f"{1000 * value:.1f} mm"
+    return fmt.format(value * scale)
 
 
 @trial_app.command("hover")
-def trial_hover(record: RecordOpt, seed: SeedOpt = 1) -> None:
-    """Arm, take off to 2 m, hold, land."""
-    _fly("hover", record, seed)
+def trial_hover(
+    spec: SpecArg = None,
+    vehicle: VehicleOpt = None,
+    payload_mass: MassOpt = None,
+    payload_at: AtOpt = None,
+    duration: DurationOpt = None,
+    seed: SeedOpt = None,
+    record: RecordOpt = None,
+    as_json: JsonOpt = False,
+    connect: ConnectOpt = None,
+) -> None:
+    """Take off, hold the setpoint for the given time with the payload mounted, land."""
+    _run("hover", spec, vehicle, payload_mass, payload_at, duration, seed, record, as_json, connect)
 
 
 @trial_app.command("grasp")
-def trial_grasp(record: RecordOpt, seed: SeedOpt = 1) -> None:
-    """Take off, grab the object with the gripper, carry it, release it, land."""
-    _fly("grasp", record, seed)
+def trial_grasp(
+    spec: SpecArg = None,
+    vehicle: VehicleOpt = None,
+    payload_mass: MassOpt = None,
+    payload_at: AtOpt = None,
+    seed: SeedOpt = None,
+    record: RecordOpt = None,
+    as_json: JsonOpt = False,
+    connect: ConnectOpt = None,
+) -> None:
+    """Hover, grab the object with the gripper (DO_GRIPPER), carry it, release it, land."""
+    _run("grasp", spec, vehicle, payload_mass, payload_at, None, seed, record, as_json, connect)
 
 
 def register(app: typer.Typer) -> None:

@@ -147,6 +147,8 @@ class Companion:
         self._restarts_seen = 0
         self._accepted_seen = 0
         self.decisions: list[Decision] = []
+        #: every usable estimate, in order (its ``time_s`` is the loop's clock)
+        self.history: list[WindowEstimate] = []
 
     # --- inputs --------------------------------------------------------------------------------
     def on_flight(self, sample: FlightSample) -> None:
@@ -220,6 +222,7 @@ class Companion:
         out.estimate = est
         if est.usable:
             self.last_good = est
+            self.history.append(est)
         elif est.confident:
             out.log.append(f"estimate not used: {est.note}; keeping the last good one")
 

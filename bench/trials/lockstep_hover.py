@@ -26,7 +26,7 @@ from bench.sim.lockstep import LockstepResult, run_lockstep
 from bench.sim.sitl import SitlConfig, build_vehicle
 from bench.sim.vehicle.vehicle import SimVehicle
 from bench.telemetry.recorder import Recorder
-from bench.trials.sample_flights import flight_recorder
+from bench.trials.recording import flight_recorder
 from bench.vehicles import load_vehicle
 
 MAX_DURATION_S = 3600.0
@@ -81,7 +81,7 @@ def run_lockstep_hover(config: SitlConfig, duration_s: float, record: Path | Non
 
 @contextmanager
 def _recorder(path: Path | None, spec: dict[str, Any]) -> Iterator[Recorder | None]:
-    """The flight recorder of :mod:`bench.trials.sample_flights`, or None."""
+    """The flight recorder of :mod:`bench.trials.recording`, or None."""
     if path is None:
         yield None
         return

@@ -24,7 +24,8 @@ from bench.sim.attached import DxlBusDevice
 from bench.sim.sitl import Sitl, SitlConfig, build_sitl
 from bench.telemetry.reader import open_recording
 from bench.telemetry.recorder import Recorder
-from bench.trials.sample_flights import SnapshotDevice
+from bench.trials.recording import SnapshotDevice
+from bench.trials.trial import TWIN_BUS_OPTIONS
 
 
 @dataclasses.dataclass
@@ -63,7 +64,7 @@ def companion_process(bench: SimBench, record: Path, mode: str = "adaptive") -> 
     """``bench companion`` in its own process; stopped with Ctrl-C (SIGINT) at the end."""
     args = [sys.executable, "-m", "bench.cli", "companion", "--vehicle", bench.companion_url, "--mode", mode]
     if mode != "fixed":
-        args += ["--arms", f"serial://{bench.dxl_path}"]
+        args += ["--arms", f"serial://{bench.dxl_path}?{TWIN_BUS_OPTIONS}"]
     proc = subprocess.Popen([*args, "--record", str(record)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         line = proc.stdout.readline()

@@ -8,6 +8,7 @@ simulator's truth), and replay them with the scripts that flew them.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import subprocess
 import sys
 from pathlib import Path
@@ -23,7 +24,9 @@ from bench.errors import DeviceTimeout
 from bench.sim.lockstep import SnapshotRecorder
 from bench.telemetry.metadata import PARAMS_MEDIA_TYPE
 from bench.telemetry.reader import Recording, open_recording
-from bench.trials.sample_flights import SIM_TOPICS, FlightPlan, fly_grasp, fly_hover
+from bench.trials.recording import SIM_TOPICS
+from bench.trials.spec import TrialSpec, spec_from_metadata
+from bench.trials.trial import fly
 from bench.vehicles import load_vehicle
 
 RECORDINGS = Path(__file__).resolve().parents[2] / "recordings"
@@ -31,6 +34,10 @@ HOVER, GRASP = RECORDINGS / "hover.mcap", RECORDINGS / "grasp_drop.mcap"
 STAND = RECORDINGS / "stand_sweep.mcap"
 MAX_BYTES = 5 * 1024 * 1024
 LINK_TOPICS = ("/vehicle/command", "/vehicle/state", "/vehicle/rotors", "/vehicle/mode")
+
+
+def spec_of(path: Path) -> TrialSpec:
+    return spec_from_metadata(open_recording(path).metadata["spec"])
 
 
 def commands(rec: Recording) -> list[tuple[int, object]]:
@@ -90,10 +97,10 @@ def test_both_sides_of_the_flight_are_recorded_at_their_rates(path: Path) -> Non
 
 def test_hover_holds_its_setpoint() -> None:
     rec = open_recording(HOVER)
-    plan = FlightPlan.sample("hover")
+    spec = spec_of(HOVER)
     t_start, t_stop = command_time(rec, "offboard_start"), command_time(rec, "offboard_stop")
-    assert (t_stop - t_start) * 1e-9 >= plan.hold_s
-    err = np.linalg.norm(truth_positions(rec, t_start + 3_000_000_000, t_stop) - plan.hover_ned_m, axis=1)
+    assert (t_stop - t_start) * 1e-9 >= spec.hover_s
+    err = np.linalg.norm(truth_positions(rec, t_start + 3_000_000_000, t_stop) - spec.hover_ned_m, axis=1)
     assert len(err) > 300
     rms = float(np.sqrt(np.mean(err**2)))
     assert rms < 0.08 and err.max() < 0.2, (rms, err.max())
@@ -110,7 +117,7 @@ def test_hover_holds_its_setpoint() -> None:
 
 def test_grasp_shows_the_mass_change_and_the_morphology_for_it() -> None:
     rec = open_recording(GRASP)
-    plan = FlightPlan.sample("grasp")
+    spec = spec_of(GRASP)
     t_grab, t_release = command_time(rec, "gripper", 0), command_time(rec, "gripper", 1)
     truth = [(t, m) for _, t, m in rec.messages(["/sim/truth"])]
     before = [m.mass_kg for t, m in truth if t < t_grab]
@@ -118,9 +125,9 @@ def test_grasp_shows_the_mass_change_and_the_morphology_for_it() -> None:
     after = [m.mass_kg for t, m in truth if t > t_release + 200_000_000]
     assert before and held and after
     assert max(before) == pytest.approx(2.0) and min(before) == pytest.approx(2.0)
-    assert all(m.mass_kg == pytest.approx(2.0 + plan.pickup_mass_kg) for m in held)
-    assert held[-1].payload_mass_kg == pytest.approx(plan.pickup_mass_kg)
-    assert (held[-1].payload_pos_body_m.x, held[-1].payload_pos_body_m.y) == pytest.approx(plan.pickup_at_m)
+    assert all(m.mass_kg == pytest.approx(2.0 + spec.pickup_mass_kg) for m in held)
+    assert held[-1].payload_mass_kg == pytest.approx(spec.pickup_mass_kg)
+    assert (held[-1].payload_pos_body_m.x, held[-1].payload_pos_body_m.y) == pytest.approx(spec.pickup_at_m)
     assert held[-1].cog_body_m.y > 0.02  # the object sits on the right (+y)
     assert all(m == pytest.approx(2.0) for m in after)
 
@@ -144,13 +151,13 @@ def test_grasp_shows_the_mass_change_and_the_morphology_for_it() -> None:
 
     # the adaptive controller, told the new mass properties, brings it back to the hover point
     carry_end = truth_positions(rec, t_release - 1_000_000_000, t_release)
-    assert np.linalg.norm(carry_end - plan.hover_ned_m, axis=1).max() < 0.1
+    assert np.linalg.norm(carry_end - spec.hover_ned_m, axis=1).max() < 0.1
 
 
 def test_replaying_the_hover_with_its_own_script_matches_every_command() -> None:
     async def replay() -> tuple[str, int, int]:
         async with open_vehicle(f"replay://{HOVER}") as vehicle:
-            await fly_hover(vehicle, FlightPlan.sample("hover"))
+            await fly(vehicle, spec_of(HOVER))
             return vehicle.commands.report(), len(vehicle.commands.divergences), vehicle.commands.missing
 
     report, divergences, missing = asyncio.run(asyncio.wait_for(replay(), 60))
@@ -158,25 +165,25 @@ def test_replaying_the_hover_with_its_own_script_matches_every_command() -> None
 
 
 def test_replaying_the_hover_with_a_different_setpoint_reports_it() -> None:
-    plan = FlightPlan("hover", hover_ned_m=(0.5, 0.0, -2.0))
+    spec = dataclasses.replace(spec_of(HOVER), takeoff_alt_m=2.5)
 
     async def replay() -> tuple[str, list]:
         async with open_vehicle(f"replay://{HOVER}") as vehicle:
             with pytest.raises(DeviceTimeout, match="recording ended"):  # the recorded vehicle never went there
-                await fly_hover(vehicle, plan)
+                await fly(vehicle, spec)
             return vehicle.commands.report(), list(vehicle.commands.divergences)
 
     report, divergences = asyncio.run(asyncio.wait_for(replay(), 60))
     first = divergences[0]
-    assert first.index == 2 and first.expected.name == first.got.name == "offboard_start"
-    assert list(first.expected.args) == [0.0, 0.0, -2.0, 0.0] and list(first.got.args) == [0.5, 0.0, -2.0, 0.0]
-    assert "diverged" in report and "args: 0.5" in report
+    assert first.index == 1 and first.expected.name == first.got.name == "takeoff"
+    assert list(first.expected.args) == [2.0] and list(first.got.args) == [2.5]
+    assert "diverged" in report and "args: 2.5" in report
 
 
 def test_replaying_the_grasp_matches_every_vehicle_command() -> None:
     async def replay() -> tuple[str, int, int]:
         async with open_vehicle(f"replay://{GRASP}") as vehicle:
-            await fly_grasp(vehicle, FlightPlan.sample("grasp"))
+            await fly(vehicle, spec_of(GRASP))
             return vehicle.commands.report(), len(vehicle.commands.divergences), vehicle.commands.missing
 
     report, divergences, missing = asyncio.run(asyncio.wait_for(replay(), 90))

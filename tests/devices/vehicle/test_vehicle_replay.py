@@ -1,6 +1,6 @@
 """ReplayVehicle: the recorded stream drives the waits, commands are checked, the API is VehicleLink's.
 
-Most tests play the shipped ``recordings/hover.mcap`` (made by ``bench.trials.sample_flights``);
+Most tests play the shipped ``recordings/hover.mcap`` (made by ``bench trial hover``);
 a few write a small recording of their own to pin one behaviour.
 """
 

@@ -1,0 +1,365 @@
+"""Scripted trials (``bench trial hover|grasp``): fly a :class:`~bench.trials.spec.TrialSpec`, record, summarise.
+
+By default the trial runs on the built-in simulated bench: the simulated autopilot (in this
+process, real time), its Dynamixel twin on a pty and the companion (:mod:`bench.companion`, on its
+own MAVLink endpoint), flown through MAVSDK (:class:`~bench.devices.vehicle.hw.VehicleLink`). With
+``connect`` it flies a real vehicle or an outside simulator instead (and starts the companion on
+``arms`` if given; else a companion is expected to run on the vehicle).
+
+A monitor samples the flight at :data:`MONITOR_HZ`: the hold's figures (:mod:`bench.trials.summary`,
+from the simulator's truth when there is one, else from the vehicle's telemetry), progress lines,
+and the abort conditions: a crash, a tilt beyond ``limits.max_tilt_deg``, a servo fault or a lost
+link reported by the companion, a diverging estimate, the geofence (the vehicle link refuses the
+setpoint), a lost MAVLink link, Ctrl-C. An abort lands the vehicle (the link's flight guard), keeps
+the recording complete, and puts the reason in the summary's ``aborted``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+import signal
+import tempfile
+import threading
+import time
+from collections.abc import AsyncIterator, Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from bench.companion.decision import Companion
+from bench.companion.run import open_companion
+from bench.companion.shell import CompanionShell
+from bench.connect import open_vehicle, sim_link
+from bench.devices.uri import free_udp_port
+from bench.devices.vehicle.base import FlightLimits, Vehicle
+from bench.errors import BenchError
+from bench.sim.attached import DxlBusDevice
+from bench.sim.sitl import Sitl, SitlConfig
+from bench.telemetry.recorder import Recorder
+from bench.trials.recording import SnapshotDevice, flight_recorder
+from bench.trials.spec import TrialSpec
+from bench.trials.summary import HoldSamples, hold_summary
+from bench.vehicles import load_vehicle
+
+MONITOR_HZ = 20.0
+PROGRESS_PERIOD_S = 1.0
+#: a usable estimate within this of the phase's final one counts as settled
+SETTLED_REL = 0.03
+#: the Dynamixel twin's bus options in the simulated bench (packet timeout ~0.1 s, 5 retries)
+TWIN_BUS_OPTIONS = "latency_ms=50&retries=5"
+#: grasp: the summary's hold is the carry's last seconds (at most half of it)
+CARRY_HOLD_S = 4.0
+
+Progress = Callable[[str], None]
+
+
+class TrialAborted(BenchError):
+    """The trial ended early for a safety reason (the vehicle was landed)."""
+
+
+@dataclass
+class _Flight:
+    """What the monitor and the script share while flying."""
+
+    spec: TrialSpec
+    phase: str = "connecting"
+    hold: HoldSamples = field(default_factory=HoldSamples)
+    aborted: str | None = None
+    events: list[dict[str, Any]] = field(default_factory=list)
+    theta_log: list[tuple[float, tuple[float, ...]]] = field(default_factory=list)
+    started_s: float = field(default_factory=time.monotonic)
+
+
+# --- the flights ---------------------------------------------------------------------------
+async def _hover(v: Vehicle, f: _Flight) -> None:
+    spec = f.spec
+    await v.wait_healthy()
+    async with v.flight_guard():
+        await _climb(v, f)
+        f.phase = "hold (settling)"
+        await v.sleep(spec.settle_hold_s)
+        f.phase = "hold"
+        await v.sleep(spec.hover_s - spec.settle_hold_s)
+        f.phase = "landing"
+        await v.stop_offboard()
+        await v.land()
+    f.phase = "landed"
+
+
+async def _grasp(v: Vehicle, f: _Flight) -> None:
+    spec = f.spec
+    await v.wait_healthy()
+    async with v.flight_guard():
+        await _climb(v, f)
+        f.phase = "hover before the grab"
+        await v.sleep(spec.settle_s)
+        f.events.append({"event": "grab", "t_s": time.monotonic() - f.started_s})
+        await v.gripper(True)
+        f.phase = "carry (settling)"  # the companion estimates and morphs (docs/companion.md: ~9 s)
+        hold_s = min(CARRY_HOLD_S, spec.carry_s / 2)
+        await v.sleep(spec.carry_s - hold_s)
+        f.phase = "hold"  # the carry's last seconds: the summary's hold
+        await v.sleep(hold_s)
+        f.events.append({"event": "drop", "t_s": time.monotonic() - f.started_s})
+        f.phase = "after the drop"
+        await v.gripper(False)
+        await v.sleep(spec.after_s)
+        f.phase = "landing"
+        await v.stop_offboard()
+        await v.land()
+    f.phase = "landed"
+
+
+async def _climb(v: Vehicle, f: _Flight) -> None:
+    spec = f.spec
+    f.phase = "takeoff"
+    await v.arm()
+    await v.takeoff(spec.takeoff_alt_m)
+    points = [*spec.waypoints_ned_m, spec.hover_ned_m]
+    for i, point in enumerate(points):
+        f.phase = "to the hover point" if i == len(points) - 1 else f"waypoint {i + 1}"
+        await (v.start_offboard(point) if i == 0 else v.set_position(point))
+        await v.wait_position(point, tolerance_m=0.2)
+
+
+async def fly(vehicle: Vehicle, spec: TrialSpec) -> None:
+    """Fly ``spec`` on any :class:`Vehicle` (a replay of its recording too), without monitor or summary."""
+    await (_hover if spec.kind == "hover" else _grasp)(vehicle, _Flight(spec))
+
+
+# --- the monitor ---------------------------------------------------------------------------
+@dataclass
+class Sources:
+    sitl: Sitl | None
+    shell: CompanionShell | None
+    vehicle: Vehicle
+
+
+async def _monitor(
+    f: _Flight,
+    src: Sources,
+    abort: Callable[[str], None],
+    progress: Progress | None,
+    on_phase: Callable[[str, Sources], None] | None = None,
+) -> None:
+    spec = f.spec
+    next_progress = 0.0
+    phase = ""
+    tilt_max = math.radians(spec.max_tilt_deg)
+    companion = src.shell.companion if src.shell is not None else None
+    while True:
+        await asyncio.sleep(1.0 / MONITOR_HZ)
+        if f.phase != phase:
+            phase = f.phase
+            if on_phase is not None:
+                on_phase(phase, src)
+        state = src.sitl.vehicle.state if src.sitl is not None else None
+        now = time.monotonic() - f.started_s
+        if state is not None:
+            f.theta_log.append((now, tuple(state.theta_meas_rad)))
+            if state.crashed is not None:
+                abort(f"crashed: {state.crashed}")
+            roll, pitch, _ = state.euler_rad
+            if math.acos(min(1.0, math.cos(roll) * math.cos(pitch))) > tilt_max and f.phase != "landed":
+                abort(f"tilt beyond limits.max_tilt_deg {spec.max_tilt_deg:g} deg")
+            if f.phase == "hold":
+                f.hold.add(state.true_pos_ned_m, spec.hover_ned_m, state.rotor_thrust_n, state.theta_meas_rad)
+                f.hold.true_mass_kg = state.mass_kg
+                f.hold.true_cog_xy_m = (state.cog_body_m[0], state.cog_body_m[1])
+        if companion is not None:
+            if companion.faulted_arms and spec.variant.companion == "adaptive":
+                abort(f"servo fault on arm {', '.join(str(a) for a in companion.faulted_arms)}")
+            if not companion.link_ok and f.phase not in ("connecting", "landed", "landing"):
+                abort("the companion lost its MAVLink link")
+            if src.shell is not None and any("diverged" in line for line in src.shell.stats.log):
+                abort("the estimate diverged")
+            if f.phase == "hold" and companion.last_good is not None:
+                e = companion.last_good.estimate
+                f.hold.est_mass_kg = e.mass_kg
+                f.hold.est_cog_xy_m = (float(e.cog_body_m[0]), float(e.cog_body_m[1]))
+        if progress is not None and now >= next_progress:
+            next_progress = now + PROGRESS_PERIOD_S
+            progress(_progress_line(f, state, now))
+
+
+def _progress_line(f: _Flight, state: Any, now: float) -> str:
+    text = f"{now:6.1f} s  {f.phase:24s}"
+    if state is not None:
+        err = math.dist(state.true_pos_ned_m, f.spec.hover_ned_m)
+        arms = "/".join(f"{math.degrees(t):.0f}" for t in state.theta_meas_rad)
+        text += f"  error {100 * err:5.1f} cm  arms {arms} deg"
+    return text
+
+
+# --- running -------------------------------------------------------------------------------
+def run_trial(
+    spec: TrialSpec,
+    record: Path,
+    *,
+    connect: str | None = None,
+    arms: str | None = None,
+    progress: Progress | None = None,
+    on_phase: Callable[[str, Sources], None] | None = None,
+) -> dict[str, Any]:
+    """Fly ``spec``, record to ``record``; the summary (``aborted`` set if it ended early).
+
+    ``on_phase(phase, sources)`` is called by the monitor when the phase changes (tests use it to
+    make a device fail mid-flight through the simulator's own fault hooks).
+    """
+    f = _Flight(spec)
+    companions: list[Companion] = []
+    with flight_recorder(record, {"trial": spec.kind, **spec.to_dict()}) as rec:
+        asyncio.run(_run(f, rec, connect, arms, progress, companions, on_phase))
+    return _summary(f, record, companions[0] if companions else None)
+
+
+async def _run(
+    f: _Flight,
+    rec: Recorder,
+    connect: str | None,
+    arms: str | None,
+    progress: Progress | None,
+    companions: list[Companion],
+    on_phase: Callable[[str, Sources], None] | None = None,
+) -> None:
+    script = asyncio.current_task()
+    assert script is not None
+    loop = asyncio.get_running_loop()
+
+    def abort(reason: str) -> None:
+        if f.aborted is None:
+            f.aborted = reason
+            if progress is not None:
+                progress(f"aborting: {reason}; landing")
+            flight.cancel(reason)
+
+    async with _bench(f, rec, connect, arms) as src:
+        if src.shell is not None:
+            companions.append(src.shell.companion)
+        fly = _hover if f.spec.kind == "hover" else _grasp
+        flight = asyncio.create_task(fly(src.vehicle, f))
+        monitor = asyncio.create_task(_monitor(f, src, abort, progress, on_phase))
+        with contextlib.suppress(NotImplementedError, RuntimeError):
+            loop.add_signal_handler(signal.SIGINT, abort, "Ctrl-C")
+        try:
+            await flight
+        except asyncio.CancelledError:
+            if f.aborted is None:
+                raise
+        except BenchError as exc:
+            f.aborted = f.aborted or str(exc)
+        finally:
+            with contextlib.suppress(NotImplementedError, RuntimeError):
+                loop.remove_signal_handler(signal.SIGINT)
+            monitor.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await monitor
+
+
+@contextlib.asynccontextmanager
+async def _bench(f: _Flight, rec: Recorder, connect: str | None, arms: str | None) -> AsyncIterator[Sources]:
+    spec = f.spec
+    limits = FlightLimits(max_altitude_m=spec.max_altitude_m, max_horizontal_m=spec.geofence_m)
+    if connect is not None:
+        async with open_vehicle(connect, recorder=rec, limits=limits) as vehicle:
+            if arms is None:
+                yield Sources(None, None, vehicle)
+                return
+            raise TrialAborted("--arms with --connect: run `bench companion` on the vehicle instead")
+    v = spec.variant
+    with tempfile.TemporaryDirectory(prefix="bench-dxl-") as tmp:
+        devices: list[Any] = [SnapshotDevice(rec)]
+        dxl = DxlBusDevice(Path(tmp) / "dxl") if v.airframe == "morphing" else None
+        if dxl is not None:
+            devices.insert(0, dxl)
+        config = SitlConfig(
+            vehicle=v.airframe,
+            controller=v.controller,
+            payload_mass_kg=spec.payload_mass_kg,
+            payload_at_m=spec.payload_at_m,
+            pickup_mass_kg=spec.pickup_mass_kg if spec.kind == "grasp" else 0.0,
+            pickup_at_m=spec.pickup_at_m,
+            seed=spec.seed,
+            recorder=rec,
+            devices=tuple(devices),
+        )
+        port = free_udp_port()
+        # the twin's bus thread shares this process (and its GIL) with the simulated autopilot:
+        # allow it the latency of a loaded USB adapter rather than a quiet one
+        arms_url = f"serial://{dxl.link_path}?{TWIN_BUS_OPTIONS}" if dxl is not None else None
+        async with (
+            sim_link(config, recorder=rec, limits=limits, extra_mavlink=(f"udpout://127.0.0.1:{port}",)) as (
+                link,
+                sitl,
+            ),
+            running_companion(f"udpin://127.0.0.1:{port}", arms_url, v.companion, rec) as shell,
+        ):
+            yield Sources(sitl, shell, link)
+
+
+@contextlib.asynccontextmanager
+async def running_companion(
+    vehicle_url: str, arms_url: str | None, mode: str, rec: Recorder
+) -> AsyncIterator[CompanionShell]:
+    """The companion's loop on a thread of this process while the block runs (it records into ``rec``)."""
+    with open_companion(vehicle_url, arms_url, mode, recorder=rec) as shell:
+        thread = threading.Thread(target=shell.run, name="companion", daemon=True)
+        thread.start()
+        try:
+            yield shell
+        finally:
+            shell.stop()
+            await asyncio.to_thread(thread.join, 5.0)
+
+
+def _summary(f: _Flight, record: Path, companion: Companion | None) -> dict[str, Any]:
+    spec = load_vehicle()
+    out: dict[str, Any] = {"kind": f.spec.kind, "vehicle": f.spec.vehicle, "seed": f.spec.seed}
+    try:
+        out.update(hold_summary(spec, f.hold))
+    except ValueError:
+        out["hold"] = "no samples: the trial ended before the hold"
+    if f.spec.kind == "grasp":
+        out["events"] = _events(f, companion)
+    out["aborted"] = f.aborted
+    out["recording"] = str(record)
+    return out
+
+
+def _events(f: _Flight, companion: Companion | None) -> list[dict[str, Any]]:
+    """Each gripper event with the estimate and the arms before and after it and the settling time."""
+    history = [(e.time_s - f.started_s, e) for e in companion.history] if companion is not None else []
+    ends = [e["t_s"] for e in f.events[1:]] + [math.inf]
+    out = []
+    for event, end in zip(f.events, ends, strict=True):
+        t0 = event["t_s"]
+        before = [e for t, e in history if t < t0]
+        during = [(t, e) for t, e in history if t0 < t < end]
+        item: dict[str, Any] = dict(event)
+        item["mass_before_kg"] = before[-1].estimate.mass_kg if before else None
+        item["mass_after_kg"] = during[-1][1].estimate.mass_kg if during else None
+        item["estimate_settled_s"] = _settled(during, t0)
+        item["theta_before_deg"] = _theta_near(f, t0)
+        item["theta_after_deg"] = _theta_near(f, min(end, f.theta_log[-1][0]) if f.theta_log else t0)
+        out.append(item)
+    return out
+
+
+def _settled(during: list[tuple[float, Any]], t0: float) -> float | None:
+    if not during:
+        return None
+    final = during[-1][1].estimate.mass_kg
+    for i, (t, _e) in enumerate(during):
+        if all(abs(e.estimate.mass_kg - final) <= SETTLED_REL * final for _t, e in during[i:]):
+            return t - t0
+    return None
+
+
+def _theta_near(f: _Flight, t: float) -> list[float] | None:
+    """Mean measured arm angles over the second before ``t`` (deg)."""
+    near = [th for ts, th in f.theta_log if t - 1.0 <= ts < t]
+    if not near:
+        return None
+    return [math.degrees(sum(col) / len(col)) for col in zip(*near, strict=True)]
