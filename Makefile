@@ -17,7 +17,7 @@ $(STAMP): $(BIN)/python pyproject.toml
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/bench demo
+	$(BIN)/bench showcase --out demo-out
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -23,6 +23,7 @@ app = typer.Typer(
 
 #: command modules in the order their commands appear in `bench --help`
 COMMAND_MODULES = (
+    "bench.commands.showcase_cmds",  # showcase (make demo)
     "bench.commands.model_cmds",  # demo, morphology
     "bench.commands.telemetry_cmds",  # info, recover
     "bench.commands.sim_cmds",  # sim

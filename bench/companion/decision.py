@@ -153,6 +153,9 @@ class Companion:
     # --- inputs --------------------------------------------------------------------------------
     def on_flight(self, sample: FlightSample) -> None:
         self.airborne = sample.airborne
+        if self.mode == "fixed":  # no servos: the arms are the X configuration, always still
+            x = tuple(float(t) for t in X_CONFIG_RAD)
+            self.estimator.on_arms(ArmsSample(sample.time_s, (x[0], x[1], x[2], x[3]), False))
         self.estimator.on_flight(sample)
 
     def on_arms(self, sample: ArmsSample) -> None:

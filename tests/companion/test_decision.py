@@ -223,7 +223,8 @@ def test_estimate_only_and_fixed_estimate_but_move_and_push_nothing(mode):
     estimates, actions = 0, 0
     for k in range(300):
         t = k * DT_S
-        c.on_arms(arms(t, X_RAD))
+        if mode != "fixed":  # the fixed X has no servos to report
+            c.on_arms(arms(t, X_RAD))
         c.on_flight(flight(t, world(t, X_RAD)))
         step = c.step(t)
         estimates += step.estimate is not None

@@ -43,6 +43,7 @@ def test_morphing_hover_evens_the_thrusts_and_saves_power_against_the_fixed_x(tm
     assert morphing["flight_time_min"] > fixed["flight_time_min"]
     assert abs(morphing["mass_error_rel"]) < 0.03 and morphing["cog_error_m"] < 0.005
     assert fixed["theta_deg"] == pytest.approx([45.0] * 4)
+    assert abs(fixed["mass_error_rel"]) < 0.03  # the companion estimates on the fixed X too
     print(
         f"\nmorphing {morphing['mean_power_w']:.1f} W spread {morphing['thrust_spread']:.3f}; "
         f"fixed {fixed['mean_power_w']:.1f} W spread {fixed['thrust_spread']:.3f}"
@@ -127,3 +128,15 @@ def test_flags_override_the_spec():
     spec = load_trial_spec(Path("trials/hover_offset.toml"), kind="hover", overrides={"seed": 9, "vehicle": "fixed"})
     assert dataclasses.asdict(spec)["seed"] == 9 and spec.variant.airframe == "fixed"
     assert spec.payload_mass_kg == 1.0 and spec.payload_at_m == (0.0, 0.15)
+
+
+def test_showcase_refuses_an_output_that_is_a_file(tmp_path):
+    target = tmp_path / "file"
+    target.write_text("x")
+    run = subprocess.run(
+        [sys.executable, "-m", "bench.cli", "showcase", "--out", str(target)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert run.returncode == 2 and run.stderr.strip() == f"error: --out {target}: exists and is not a folder"
