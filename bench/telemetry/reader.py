@@ -5,6 +5,7 @@
     rec = open_recording("run.mcap")
     for topic, log_time_ns, msg in rec.messages(["/vehicle/rotors"]):
         ...
+    rotors = rec.by_topic(["/vehicle/rotors"])["/vehicle/rotors"]  # whole topics, for columns
 
 A complete file is read through its summary and indexes (messages in log-time order). A file
 without a footer (the recorder was killed) is read by scanning it front to back (messages in
@@ -16,6 +17,7 @@ Anything wrong with the file raises a :class:`bench.errors.RecordingError` subcl
 from __future__ import annotations
 
 import io
+import itertools
 import struct
 import zlib
 from collections.abc import Callable, Collection, Iterator
@@ -34,11 +36,13 @@ from mcap.summary import Summary
 from mcap.writer import MCAP0_MAGIC
 
 from bench.errors import CorruptRecording, RecordingError, TruncatedRecording
-from bench.telemetry.scan import ScanReport, check_magic, scan
+from bench.telemetry.scan import ScanReport, check_magic, chunk_data, scan, split_messages
 from bench.telemetry.schemas import message_class
 
 #: (topic, log time in ns, decoded protobuf message)
 Entry = tuple[str, int, Message]
+#: opcode and length, ahead of every record
+_RECORD_HEAD_SIZE = 9
 #: footer record: opcode, length, summary start, summary offset start, summary CRC
 _FOOTER = struct.Struct("<BQQQI")
 
@@ -58,6 +62,16 @@ class TopicSummary:
         """Mean rate between the first and the last message (0 for fewer than two)."""
         span = self.last_ns - self.first_ns
         return (self.count - 1) / (span * 1e-9) if self.count > 1 and span > 0 else 0.0
+
+
+@dataclass(frozen=True)
+class TopicMessages:
+    """Every message of one topic, in log-time order (see :meth:`Recording.by_topic`)."""
+
+    topic: str
+    #: MCAP log time of each message, ns
+    log_time_ns: list[int]
+    messages: list[Message]
 
 
 @dataclass(frozen=True)
@@ -124,6 +138,63 @@ class Recording:
                 decode = self._decoder(schema)
                 yield channel.topic, message.log_time, self._decode(decode, message.data, channel.topic)
 
+    def by_topic(self, topics: Collection[str] | None = None) -> dict[str, TopicMessages]:
+        """Every message of each topic (only ``topics``, if given) grouped by topic, each in log-time
+        order; topics without messages are left out.
+
+        The same messages as :meth:`messages`, read for column-wise use: each chunk is decompressed
+        once and its message records are sliced out without building mcap record objects, which
+        makes whole-topic reads several times faster.
+        """
+        wanted = None if topics is None else set(topics)
+        index = self._index
+        if index is None:
+            return self._grouped(wanted)
+        channels = {
+            channel_id: channel
+            for channel_id, channel in index.channels.items()
+            if (wanted is None or channel.topic in wanted) and channel.schema_id in index.schemas
+        }
+        #: channel id -> (log times, message bytes), in file order
+        raw: dict[int, tuple[list[int], list[bytes]]] = {channel_id: ([], []) for channel_id in channels}
+        with self._open() as f, _damage_is_corruption(self.path, "is damaged"):
+            for chunk in sorted(index.chunk_indexes, key=lambda c: c.chunk_start_offset):
+                if not any(channel_id in raw for channel_id in chunk.message_index_offsets):
+                    continue
+                f.seek(chunk.chunk_start_offset + _RECORD_HEAD_SIZE)
+                data = chunk_data(f.read(chunk.chunk_length - _RECORD_HEAD_SIZE))
+                if data is None or not split_messages(data, raw):
+                    raise CorruptRecording(
+                        f"{self.path} has a damaged chunk at byte {chunk.chunk_start_offset}; try `bench recover`"
+                    )
+        counts = index.statistics.channel_message_counts if index.statistics is not None else {}
+        if any(len(times) != counts.get(channel_id, len(times)) for channel_id, (times, _) in raw.items()):
+            return self._grouped(wanted)  # some messages sit outside chunks (another writer): read them all
+        out: dict[str, TopicMessages] = {}
+        for channel_id, (times, payloads) in raw.items():
+            if not times:
+                continue
+            topic = channels[channel_id].topic
+            decode = self._decoder(index.schemas[channels[channel_id].schema_id])
+            try:
+                msgs = [decode(payload) for payload in payloads]
+            except DecodeError as exc:
+                raise CorruptRecording(f"{self.path}: a message on {topic} does not decode ({exc})") from exc
+            previous = out.get(topic)  # two channels on one topic: one list
+            if previous is not None:
+                times, msgs = previous.log_time_ns + times, previous.messages + msgs
+            out[topic] = _in_log_time_order(topic, times, msgs)
+        return out
+
+    def _grouped(self, wanted: set[str] | None) -> dict[str, TopicMessages]:
+        """:meth:`by_topic` through :meth:`messages` (footer-less files, unchunked messages)."""
+        grouped: dict[str, tuple[list[int], list[Message]]] = {}
+        for topic, log_time_ns, msg in self.messages(wanted):
+            times, msgs = grouped.setdefault(topic, ([], []))
+            times.append(log_time_ns)
+            msgs.append(msg)
+        return {topic: TopicMessages(topic, times, msgs) for topic, (times, msgs) in grouped.items()}
+
     @cached_property
     def metadata(self) -> dict[str, dict[str, str]]:
         """Metadata record name -> string map."""
@@ -169,6 +240,14 @@ class Recording:
             return decode(data)
         except DecodeError as exc:
             raise CorruptRecording(f"{self.path}: a message on {topic} does not decode ({exc})") from exc
+
+
+def _in_log_time_order(topic: str, times: list[int], msgs: list[Message]) -> TopicMessages:
+    """The messages sorted by log time (stably: file order among equal times), if they are not already."""
+    if any(later < earlier for earlier, later in itertools.pairwise(times)):
+        order = sorted(range(len(times)), key=times.__getitem__)
+        times, msgs = [times[i] for i in order], [msgs[i] for i in order]
+    return TopicMessages(topic, times, msgs)
 
 
 @contextmanager

@@ -12,7 +12,7 @@ import io
 import os
 import struct
 import zlib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,6 +25,8 @@ from mcap.writer import MCAP0_MAGIC
 from bench.errors import RecordingError
 
 _RECORD_HEAD = struct.Struct("<BQ")
+#: a message record's head: opcode, length, channel id, sequence, log time, publish time
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
 #: how to parse the non-message records the scan yields, by opcode
 _READERS: dict[int, Callable[[ReadDataStream], Schema | Channel | Metadata | Attachment]] = {
     Opcode.SCHEMA: Schema.read,
@@ -121,8 +123,9 @@ def _parse(opcode: int, body: bytes) -> list[Record] | None:
         return None
 
 
-def _chunk_records(body: bytes) -> list[Record] | None:
-    """The records inside a chunk, or None if the chunk is damaged."""
+def chunk_data(body: bytes) -> bytes | None:
+    """The decompressed records of a chunk record's ``body``, or None if the chunk is damaged
+    (it does not parse, its compression is unknown, or its size or CRC is wrong)."""
     try:
         chunk = Chunk.read(ReadDataStream(io.BytesIO(body)))
         if chunk.compression == "zstd":
@@ -140,6 +143,39 @@ def _chunk_records(body: bytes) -> list[Record] | None:
         ):
             return None
     except Exception:
+        return None
+    return data
+
+
+def split_messages(data: bytes, channels: Mapping[int, tuple[list[int], list[bytes]]]) -> bool:
+    """Append the log time and bytes of each message record in a chunk's decompressed ``data`` to
+    the lists of its channel in ``channels`` (messages on other channels are skipped), without
+    building record objects. False if the records do not frame (the chunk is damaged)."""
+    pos, end = 0, len(data)
+    unpack_record, unpack_message = _RECORD_HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
+    while pos < end:
+        if pos + _RECORD_HEAD.size > end:
+            return False
+        opcode, length = unpack_record(data, pos)
+        record_end = pos + _RECORD_HEAD.size + length
+        if record_end > end:
+            return False
+        if opcode == Opcode.MESSAGE:
+            if record_end < pos + _MESSAGE_HEAD.size:
+                return False
+            _, _, channel_id, _, log_time, _ = unpack_message(data, pos)
+            lists = channels.get(channel_id)
+            if lists is not None:
+                lists[0].append(log_time)
+                lists[1].append(data[pos + _MESSAGE_HEAD.size : record_end])
+        pos = record_end
+    return True
+
+
+def _chunk_records(body: bytes) -> list[Record] | None:
+    """The records inside a chunk, or None if the chunk is damaged."""
+    data = chunk_data(body)
+    if data is None:
         return None
     records: list[Record] = []
     view = memoryview(data)

@@ -9,11 +9,13 @@ import pytest
 from google.protobuf.message import Message
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from mcap.writer import Writer
 
 from bench.errors import CorruptRecording, RecordingError, TruncatedRecording
 from bench.telemetry import messages as m
 from bench.telemetry.reader import open_recording
 from bench.telemetry.recorder import Recorder
+from bench.telemetry.schemas import ENCODING, schema_data
 
 from .conftest import T0_NS, sample_message, write_every_topic
 
@@ -197,3 +199,79 @@ def test_every_topic_file_reads_after_a_cut_in_each_chunk(tmp_path: Path) -> Non
         except TruncatedRecording:
             continue
         assert [x[:2] for x in got] == [x[:2] for x in written[: len(got)]]
+
+
+# --- by_topic: whole topics, for column-wise use ----------------------------------------------
+RECORDINGS = Path(__file__).resolve().parents[2] / "recordings"
+
+
+def _grouped(entries: list[tuple[str, int, Message]]) -> dict[str, list[tuple[int, Message]]]:
+    out: dict[str, list[tuple[int, Message]]] = {}
+    for topic, t, msg in entries:
+        out.setdefault(topic, []).append((t, msg))
+    return out
+
+
+def _as_pairs(rec: object, topics: list[str] | None = None) -> dict[str, list[tuple[int, Message]]]:
+    by_topic = rec.by_topic(topics)  # type: ignore[attr-defined]
+    return {topic: list(zip(tm.log_time_ns, tm.messages, strict=True)) for topic, tm in by_topic.items()}
+
+
+@pytest.mark.parametrize("name", ["hover.mcap", "grasp_drop.mcap", "stand_sweep.mcap"])
+def test_by_topic_holds_what_messages_yields(name: str) -> None:
+    rec = open_recording(RECORDINGS / name)
+    assert _as_pairs(rec) == _grouped(list(rec.messages()))
+
+
+def test_by_topic_of_written_messages_and_a_filter(chunked: tuple[bytes, Written], tmp_path: Path) -> None:
+    data, written = chunked
+    path = tmp_path / "chunked.mcap"
+    path.write_bytes(data)
+    rec = open_recording(path)
+    assert _as_pairs(rec) == _grouped(written)
+    assert set(rec.by_topic(["/log", "/tf"])) == {"/log"}  # a topic without messages is left out
+
+
+def test_by_topic_sorts_each_topic_by_log_time(tmp_path: Path) -> None:
+    path = tmp_path / "unsorted.mcap"
+    stamps = [T0_NS + k * 1000 for k in (5, 1, 4, 1, 2)]
+    with Recorder(path) as rec:
+        for i, t in enumerate(stamps):
+            rec.write("/log", m.Log(message=f"m{i}"), log_time_ns=t)
+    got = open_recording(path).by_topic()["/log"]
+    assert got.log_time_ns == sorted(stamps)
+    assert [msg.message for msg in got.messages] == ["m1", "m3", "m4", "m2", "m0"]  # equal times keep file order
+
+
+def test_by_topic_of_a_footer_less_file(tmp_path: Path, chunked: tuple[bytes, Written]) -> None:
+    data, _ = chunked
+    path = tmp_path / "cut.mcap"
+    path.write_bytes(data[: len(data) * 2 // 3])
+    rec = open_recording(path)
+    assert rec.truncated
+    assert _as_pairs(rec) == _grouped(list(rec.messages()))
+
+
+def test_by_topic_of_a_damaged_chunk_is_corrupt(tmp_path: Path, chunked: tuple[bytes, Written]) -> None:
+    data, _ = chunked
+    bad = bytearray(data)
+    middle = len(bad) // 2
+    bad[middle : middle + 64] = bytes(64)
+    path = tmp_path / "bad.mcap"
+    path.write_bytes(bytes(bad))
+    with pytest.raises(CorruptRecording, match="recover"):
+        open_recording(path).by_topic()
+
+
+def test_by_topic_reads_messages_written_outside_chunks(tmp_path: Path) -> None:
+    path = tmp_path / "unchunked.mcap"
+    with open(path, "wb") as f:
+        writer = Writer(f, use_chunking=False)
+        writer.start()
+        schema = writer.register_schema("foxglove.Log", ENCODING, schema_data(m.Log))
+        channel = writer.register_channel("/log", ENCODING, schema)
+        for i in range(5):
+            writer.add_message(channel, T0_NS + i, m.Log(message=f"m{i}").SerializeToString(), T0_NS + i)
+        writer.finish()
+    got = open_recording(path).by_topic()["/log"]
+    assert [msg.message for msg in got.messages] == [f"m{i}" for i in range(5)]
