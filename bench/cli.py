@@ -25,6 +25,7 @@ app = typer.Typer(
 COMMAND_MODULES = (
     "bench.commands.model_cmds",  # demo, morphology
     "bench.commands.telemetry_cmds",  # info, recover
+    "bench.commands.replay_cmds",  # replay
     "bench.commands.sim_cmds",  # sim
     "bench.commands.trial_cmds",  # trial
     "bench.commands.params_cmds",  # params

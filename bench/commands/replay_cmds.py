@@ -1,0 +1,68 @@
+"""CLI command of the dashboards area: ``bench replay`` (parse, call :mod:`bench.dashboards.replay`, present).
+
+The dashboards are imported inside the command: Rerun's SDK takes ~1.4 s to import, which every
+other ``bench`` command would otherwise pay at start-up.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from bench.dashboards.layout import DASHBOARDS
+from bench.errors import UserError
+
+#: the web viewer's port (Rerun's default), the data's gRPC server takes Rerun's default 9876
+DEFAULT_WEB_PORT = 9090
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``replay`` to the app."""
+    app.command("replay")(replay)
+
+
+def replay(
+    recordings: Annotated[list[Path], typer.Argument(help="One .mcap recording, or two to compare.")],
+    save: Annotated[
+        Path | None, typer.Option("--save", help="Only write this .rrd file (headless: no viewer).")
+    ] = None,
+    web: Annotated[bool, typer.Option("--web", help="Serve the web viewer on localhost and print its URL.")] = False,
+    web_port: Annotated[
+        int, typer.Option("--web-port", help="Port of the web viewer (with --web).")
+    ] = DEFAULT_WEB_PORT,
+    blueprint: Annotated[
+        str | None,
+        typer.Option("--blueprint", help=f"Dashboard: {' or '.join(DASHBOARDS)} (default: from the topics)."),
+    ] = None,
+    align: Annotated[
+        str | None,
+        typer.Option(
+            "--align",
+            help="Event at sample time 0 of every run: start (default), takeoff, grab, drop, abort, mode:OFFBOARD ...",
+        ),
+    ] = None,
+) -> None:
+    """Replay recordings in Rerun: the vehicle in 3-D and the series that matter, or a stand sweep;
+    two recordings side by side on one timeline."""
+    if save is not None and web:
+        raise UserError("--save writes a file without a viewer and --web serves one: give one of them", field="save")
+    from bench.dashboards.replay import build_replay, save_rrd, serve_web, show_native
+
+    started = time.perf_counter()
+    result = build_replay(recordings, dashboard=blueprint, align=align)
+    for note in result.notes:
+        typer.echo(f"note: {note}", err=True)
+    rows = sum(item.rows for item in result.conversion.columns())
+    entities = len({item.entity for item in result.conversion.items})
+    what = f"{result.dashboard} dashboard of {', '.join(str(r) for r in recordings)}: {entities} entities, {rows} rows"
+    if save is not None:
+        save_rrd(result, save)
+        typer.echo(f"wrote {save}: {what} in {time.perf_counter() - started:.2f} s")
+    elif web:
+        serve_web(result, web_port, on_ready=lambda url: typer.echo(f"serving {what} at {url} (Ctrl-C to stop)"))
+    else:
+        show_native(result)
+        typer.echo(f"opened the viewer on the {what}")
