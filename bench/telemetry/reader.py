@@ -26,11 +26,12 @@ from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
+import numpy as np
 from google.protobuf.message import DecodeError, Message
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
-from mcap.records import Attachment, Channel, MessageIndex, Metadata, Schema
+from mcap.records import Attachment, Channel, ChunkIndex, MessageIndex, Metadata, Schema
 from mcap.records import Message as McapMessage
 from mcap.summary import Summary
 from mcap.writer import MCAP0_MAGIC
@@ -43,6 +44,10 @@ from bench.telemetry.schemas import message_class
 Entry = tuple[str, int, Message]
 #: opcode and length, ahead of every record
 _RECORD_HEAD_SIZE = 9
+#: a message record up to its data: opcode, length, channel id, sequence, log time, publish time
+_MESSAGE_HEAD_SIZE = 31
+#: a message index record up to its entries: opcode, length, channel id, entries length in bytes
+_MESSAGE_INDEX_HEAD = struct.Struct("<BQHI")
 #: footer record: opcode, length, summary start, summary offset start, summary CRC
 _FOOTER = struct.Struct("<BQQQI")
 
@@ -143,8 +148,9 @@ class Recording:
         order; topics without messages are left out.
 
         The same messages as :meth:`messages`, read for column-wise use: each chunk is decompressed
-        once and its message records are sliced out without building mcap record objects, which
-        makes whole-topic reads several times faster.
+        once and its messages are sliced out at the offsets of its message index (or, without an
+        index, by walking its records), with no mcap record objects: whole-topic reads several
+        times faster.
         """
         wanted = None if topics is None else set(topics)
         index = self._index
@@ -163,7 +169,7 @@ class Recording:
                     continue
                 f.seek(chunk.chunk_start_offset + _RECORD_HEAD_SIZE)
                 data = chunk_data(f.read(chunk.chunk_length - _RECORD_HEAD_SIZE))
-                if data is None or not split_messages(data, raw):
+                if data is None or not (_split_by_index(f, chunk, data, raw) or split_messages(data, raw)):
                     raise CorruptRecording(
                         f"{self.path} has a damaged chunk at byte {chunk.chunk_start_offset}; try `bench recover`"
                     )
@@ -240,6 +246,60 @@ class Recording:
             return decode(data)
         except DecodeError as exc:
             raise CorruptRecording(f"{self.path}: a message on {topic} does not decode ({exc})") from exc
+
+
+def _split_by_index(
+    f: io.BufferedReader, chunk: ChunkIndex, data: bytes, raw: dict[int, tuple[list[int], list[bytes]]]
+) -> bool:
+    """Append the log times and bytes of the messages in a chunk's decompressed ``data`` to the
+    lists of their channel in ``raw``, found at the offsets the chunk's message index records give.
+
+    False, with nothing appended, when the chunk has no message index or the index does not agree
+    with the records it points at (the caller then walks the records).
+    """
+    wanted = [channel_id for channel_id in chunk.message_index_offsets if channel_id in raw]
+    if not wanted:
+        return True
+    if chunk.message_index_length == 0:
+        return False
+    index_start = chunk.chunk_start_offset + chunk.chunk_length
+    f.seek(index_start)
+    block = f.read(chunk.message_index_length)
+    records = np.frombuffer(data, dtype=np.uint8)
+    found: dict[int, tuple[list[int], list[bytes]]] = {}
+    for channel_id in wanted:
+        at = chunk.message_index_offsets[channel_id] - index_start
+        if not 0 <= at <= len(block) - _MESSAGE_INDEX_HEAD.size:
+            return False
+        opcode, _, index_channel, entries_length = _MESSAGE_INDEX_HEAD.unpack_from(block, at)
+        start = at + _MESSAGE_INDEX_HEAD.size
+        if opcode != Opcode.MESSAGE_INDEX or index_channel != channel_id or entries_length % 16:
+            return False
+        if start + entries_length > len(block):
+            return False
+        # (log time, offset in the chunk's records) per message, put in file order
+        entries = np.frombuffer(block, dtype="<u8", count=entries_length // 8, offset=start).reshape(-1, 2)
+        entries = entries[np.argsort(entries[:, 1], kind="stable")]
+        offsets = entries[:, 1].astype(np.int64)
+        if len(offsets) and int(offsets.max()) + _MESSAGE_HEAD_SIZE > len(data):
+            return False
+        heads = records[offsets[:, None] + np.arange(_MESSAGE_HEAD_SIZE)]  # opcode, length, channel, seq, times
+        lengths = heads[:, 1:9].copy().view("<u8").ravel().astype(np.int64)
+        ends = offsets + _RECORD_HEAD_SIZE + lengths
+        if (
+            (heads[:, 0] != Opcode.MESSAGE).any()
+            or (heads[:, 9:11].copy().view("<u2").ravel() != channel_id).any()
+            or (heads[:, 15:23].copy().view("<u8").ravel() != entries[:, 0]).any()
+            or (lengths < _MESSAGE_HEAD_SIZE - _RECORD_HEAD_SIZE).any()
+            or (ends > len(data)).any()
+        ):
+            return False
+        starts = (offsets + _MESSAGE_HEAD_SIZE).tolist()
+        found[channel_id] = (entries[:, 0].tolist(), [data[a:b] for a, b in zip(starts, ends.tolist(), strict=True)])
+    for channel_id, (times, payloads) in found.items():
+        raw[channel_id][0].extend(times)
+        raw[channel_id][1].extend(payloads)
+    return True
 
 
 def _in_log_time_order(topic: str, times: list[int], msgs: list[Message]) -> TopicMessages:

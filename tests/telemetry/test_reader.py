@@ -9,7 +9,7 @@ import pytest
 from google.protobuf.message import Message
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from mcap.writer import Writer
+from mcap.writer import IndexType, Writer
 
 from bench.errors import CorruptRecording, RecordingError, TruncatedRecording
 from bench.telemetry import messages as m
@@ -263,10 +263,17 @@ def test_by_topic_of_a_damaged_chunk_is_corrupt(tmp_path: Path, chunked: tuple[b
         open_recording(path).by_topic()
 
 
-def test_by_topic_reads_messages_written_outside_chunks(tmp_path: Path) -> None:
-    path = tmp_path / "unchunked.mcap"
+@pytest.mark.parametrize(
+    ("name", "options"),
+    [
+        ("unchunked", {"use_chunking": False}),  # messages outside chunks: read through messages()
+        ("no_message_index", {"index_types": IndexType.CHUNK}),  # chunks without message indexes: walked
+    ],
+)
+def test_by_topic_of_files_other_writers_make(tmp_path: Path, name: str, options: dict[str, object]) -> None:
+    path = tmp_path / f"{name}.mcap"
     with open(path, "wb") as f:
-        writer = Writer(f, use_chunking=False)
+        writer = Writer(f, **options)  # type: ignore[arg-type]
         writer.start()
         schema = writer.register_schema("foxglove.Log", ENCODING, schema_data(m.Log))
         channel = writer.register_channel("/log", ENCODING, schema)
