@@ -17,11 +17,13 @@ no /sim/truth, older recordings no companion topics). What is drawn:
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
 import rerun as rr
+from google.protobuf.message import Message
 
 from bench.dashboards import layout as L
 from bench.dashboards import style
@@ -80,9 +82,15 @@ def convert_flight(run: Run, run_style: RunStyle | None = None) -> Conversion:
     return out
 
 
-def _vec3(values: Sequence[m.Vector3]) -> FloatArray:
-    """(N, 3) from messages' Vector3 fields."""
-    return np.array([(v.x, v.y, v.z) for v in values], dtype=np.float64).reshape(-1, 3)
+def _table(msgs: Sequence[Message], *fields: str) -> FloatArray:
+    """(N, len(fields)) of the messages' scalar fields, dotted into sub-messages (``pos_ned_m.x``)."""
+    get = operator.attrgetter(*fields)  # one C-level call per message
+    return np.array(list(map(get, msgs)), dtype=np.float64).reshape(len(msgs), len(fields))
+
+
+def _xyz(vector: str) -> tuple[str, str, str]:
+    """The field names of a Vector3 field's components."""
+    return (f"{vector}.x", f"{vector}.y", f"{vector}.z")
 
 
 def _per_arm(
@@ -95,7 +103,7 @@ def _per_arm(
     """
     keep = np.ones(len(run.times(topic)), dtype=np.bool_)
     for rows in fields.values():
-        keep &= np.fromiter((len(r) == 4 for r in rows), dtype=bool, count=len(rows))
+        keep &= np.fromiter(map(len, rows), dtype=np.int64, count=len(rows)) == 4
     times = run.times(topic)
     if not keep.all():
         out.notes.append(f"{topic}: {int((~keep).sum())} messages without 4 values of {', '.join(fields)} left out")
@@ -140,9 +148,15 @@ def _pose(run: Run, s: RunStyle, out: Conversion) -> None:
     if not run.has("/vehicle/state"):
         _missing(out, "/vehicle/state", "the vehicle's motion (it stays at the origin) and its trajectory are")
         return
-    msgs = run.messages("/vehicle/state", m.VehicleState)
-    pos = _vec3([m.pos_ned_m for m in msgs])
-    q_xyzw = np.array([(q.x, q.y, q.z, q.w) for q in (m.q_wxyz for m in msgs)], dtype=np.float64)
+    state = _table(
+        run.messages("/vehicle/state", m.VehicleState),
+        *_xyz("pos_ned_m"),
+        "q_wxyz.x",
+        "q_wxyz.y",
+        "q_wxyz.z",
+        "q_wxyz.w",
+    )
+    pos, q_xyzw = state[:, :3], state[:, 3:]  # Rerun's quaternions are x, y, z, w
     out.add(
         Columns(
             L.VEHICLE,
@@ -279,10 +293,15 @@ def _mass_properties(run: Run, s: RunStyle, out: Conversion) -> None:
         if not run.has(topic):
             _missing(out, topic, f"the {what} of mass, CoG and payload is")
             continue
-        msgs = run.messages(topic, m.MassEstimate)
         times = run.times(topic)
-        mass = np.array([m.mass_kg for m in msgs], dtype=np.float64)
-        cog = _vec3([m.cog_body_m for m in msgs])
+        table = _table(
+            run.messages(topic, m.MassEstimate),
+            "mass_kg",
+            *_xyz("cog_body_m"),
+            "payload_mass_kg",
+            *_xyz("payload_pos_body_m"),
+        )
+        mass, cog, payload_kg, payload_at = table[:, 0], table[:, 1:4], table[:, 4], table[:, 5:8]
         out.add(
             Columns(mass_path, rr.Scalars, times, {"scalars": mass}, source=topic),
             Columns(cog_path, rr.Scalars, times, {"scalars": cog[:, :2]}, source=topic),
@@ -302,8 +321,8 @@ def _mass_properties(run: Run, s: RunStyle, out: Conversion) -> None:
         if payload_drawn:
             continue
         payload_drawn = True
-        carried = np.array([m.payload_mass_kg > 0 for m in msgs], dtype=np.bool_)
-        centers = _vec3([m.payload_pos_body_m for m in msgs])[carried]
+        carried = payload_kg > 0
+        centers = payload_at[carried]
         centers[:, 2] = 0.0  # the cube's centre lies in the body plane (bench.model.vehicle.Payload)
         out.add(
             Columns(
@@ -316,9 +335,8 @@ def _mass_properties(run: Run, s: RunStyle, out: Conversion) -> None:
             ),
             Static(L.PAYLOAD, rr.Boxes3D.from_fields(colors=[s.color(style.PAYLOAD)], fill_mode="solid")),
         )
-        masses = np.array([m.payload_mass_kg for m in msgs], dtype=np.float64)
-        changes = np.flatnonzero(np.r_[True, np.abs(np.diff(masses)) > 1e-6])
-        states = [f"payload {masses[i]:.2f} kg ({what})" if masses[i] > 0 else f"no payload ({what})" for i in changes]
+        changes = np.flatnonzero(np.r_[True, np.abs(np.diff(payload_kg)) > 1e-6])
+        states = [f"payload {payload_kg[i]:.2f} kg ({what})" if carried[i] else f"no payload ({what})" for i in changes]
         out.add(Columns(L.PAYLOAD_STATE, rr.StateChange, times.take(changes), {"state": states}, source=topic))
 
 
@@ -326,7 +344,7 @@ def _position_error(run: Run, s: RunStyle, out: Conversion) -> None:
     if not run.has("/vehicle/controller"):
         _missing(out, "/vehicle/controller", "the position error is")
         return
-    err = _vec3([m.pos_err_ned_m for m in run.messages("/vehicle/controller", m.ControllerState)])
+    err = _table(run.messages("/vehicle/controller", m.ControllerState), *_xyz("pos_err_ned_m"))
     out.add(
         Columns(
             L.POSITION_ERROR,
@@ -343,7 +361,7 @@ def _setpoint(run: Run, s: RunStyle, out: Conversion) -> None:
     if not run.has("/vehicle/setpoint"):
         _missing(out, "/vehicle/setpoint", "the setpoint is")
         return
-    pos = _vec3([m.pos_ned_m for m in run.messages("/vehicle/setpoint", m.PositionSetpoint)])
+    pos = _table(run.messages("/vehicle/setpoint", m.PositionSetpoint), *_xyz("pos_ned_m"))
     out.add(
         Columns(
             L.SETPOINT, rr.Points3D, run.times("/vehicle/setpoint"), {"positions": pos}, source="/vehicle/setpoint"
@@ -494,15 +512,12 @@ def _decision_text(
 
 
 def _arms_before(run: Run, times: Times) -> list[FloatArray | None]:
-    """The measured arm angles (deg) just before each time, if /arms/state has any."""
+    """The measured arm angles (deg) of the latest /arms/state before each time, if there is one."""
     if not run.has("/arms/state"):
         return [None] * len(times)
     msgs = run.messages("/arms/state", m.ArmState)
-    arm_times, (measured,), _ = _per_arm(
-        run, "/arms/state", {"theta_meas_rad": [m.theta_meas_rad[:] for m in msgs]}, Conversion()
-    )
-    at = np.searchsorted(arm_times.sample_time_ns, times.sample_time_ns, side="right") - 1
-    return [np.degrees(measured[k]) if k >= 0 else None for k in at]
+    at = np.searchsorted(run.times("/arms/state").sample_time_ns, times.sample_time_ns, side="right") - 1
+    return [np.degrees(msgs[k].theta_meas_rad[:]) if k >= 0 and len(msgs[k].theta_meas_rad) == 4 else None for k in at]
 
 
 def _estimate_before(run: Run, times: Times) -> list[str | None]:

@@ -13,8 +13,10 @@ sample times of both count from the ``align`` event (default: each run's start).
 
 from __future__ import annotations
 
+import gc
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -59,8 +61,27 @@ class Replay:
         return self.conversion.notes
 
 
+@contextmanager
+def _without_cyclic_gc() -> Iterator[None]:
+    """Pause Python's cycle collector. Converting makes millions of short-lived tuples and arrays,
+    freed by reference counting; each collection they trigger would also traverse every decoded
+    message still held, which is half the conversion time of a 60 s 1 kHz recording."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 def build_replay(paths: Sequence[str | Path], *, dashboard: str | None = None, align: str | None = None) -> Replay:
     """Read and convert the recordings (``UserError`` for a bad file, name or event)."""
+    with _without_cyclic_gc():
+        return _build(paths, dashboard, align)
+
+
+def _build(paths: Sequence[str | Path], dashboard: str | None, align: str | None) -> Replay:
     if not 1 <= len(paths) <= MAX_RUNS:
         raise UserError(f"give one recording, or two to compare, not {len(paths)}", field="recordings")
     if dashboard is not None and dashboard not in DASHBOARDS:
