@@ -11,6 +11,7 @@ MODULES = (
     "benchmarks.bench_sim",
     "benchmarks.bench_dxl",
     "benchmarks.bench_stand",
+    "benchmarks.bench_replay",
 )
 
 
