@@ -41,6 +41,10 @@ UNSTEADY_COLOR: style.Rgb = (170, 170, 170)
 FIT_COLOR: style.Rgb = (230, 120, 0)
 #: points of the drawn fit curve
 CURVE_POINTS = 100
+#: the fit curve runs this far beyond the largest thrust measured
+CURVE_OVERSHOOT = 1.05
+#: the round numbers an axis ends on (times a power of ten)
+ROUND_STEPS = (1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0)
 
 
 def convert_stand(run: Run, run_style: RunStyle | None = None) -> Conversion:
@@ -53,7 +57,12 @@ def convert_stand(run: Run, run_style: RunStyle | None = None) -> Conversion:
     power = np.array([m.electrical_power_w for m in samples], dtype=np.float64)
     p_thrust = np.array([m.thrust_n_mean for m in plateaus], dtype=np.float64)
     p_power = np.array([m.electrical_power_w_mean for m in plateaus], dtype=np.float64)
-    canvas = Canvas.fitting(np.r_[thrust, p_thrust], np.r_[power, p_power])
+    fit = _fit(run, plateaus, out)
+    f_top_n = _finite_max(np.r_[thrust, p_thrust]) * CURVE_OVERSHOOT  # the fit is drawn this far
+    p_top_w = _finite_max(np.r_[power, p_power])
+    if fit is not None:
+        p_top_w = max(p_top_w, fit.gamma_ci95[1] * f_top_n**1.5)
+    canvas = Canvas(_round_up(f_top_n), _round_up(p_top_w))
     if samples:
         times = run.times("/stand/sample")
         throttle = np.array([m.throttle_us for m in samples], dtype=np.float64)
@@ -105,7 +114,8 @@ def convert_stand(run: Run, run_style: RunStyle | None = None) -> Conversion:
             ),
             Static(L.POWER_CURVE_PLATEAUS, rr.Points2D.from_fields(radii=[4.0], show_labels=True)),
         )
-        _fit(run, s, out, canvas, plateaus)
+        if fit is not None:
+            out.add(*_fit_drawn(run, s, canvas, fit, f_top_n))
     else:
         out.notes.append("no /stand/plateau: the plateaus and the fit are left out")
     if run.has("/stand/command"):
@@ -126,8 +136,8 @@ def convert_stand(run: Run, run_style: RunStyle | None = None) -> Conversion:
     return out
 
 
-def _plateau_label(m: StandPlateau) -> str:
-    return f"{m.throttle_us:.0f} us" + (" (unsteady)" if m.unsteady else "")
+def _plateau_label(plateau: StandPlateau) -> str:
+    return f"{plateau.throttle_us:.0f} us" + (" (unsteady)" if plateau.unsteady else "")
 
 
 def _min_thrust_n(run: Run, out: Conversion) -> float:
@@ -143,21 +153,27 @@ def _min_thrust_n(run: Run, out: Conversion) -> float:
     return value
 
 
-def _fit(run: Run, s: RunStyle, out: Conversion, canvas: Canvas, plateaus: list[StandPlateau]) -> None:
-    """The eq (3) fit of the steady plateaus, drawn with its 95 % band, and its figures as a document."""
+def _fit(run: Run, plateaus: list[StandPlateau], out: Conversion) -> PowerLawFit | None:
+    """The eq (3) fit of the steady plateaus, as ``bench calibrate`` makes it (None, noted, without one)."""
+    if not plateaus:
+        return None
     steady = [p for p in plateaus if not p.unsteady]
     try:
-        fit = fit_power_law(
+        return fit_power_law(
             [p.thrust_n_mean for p in steady], [p.electrical_power_w_mean for p in steady], _min_thrust_n(run, out)
         )
     except CalibrationError as exc:
         out.notes.append(f"no fit: {exc}")
-        return
-    f = np.linspace(0.0, canvas.f_max_n, CURVE_POINTS)
+        return None
+
+
+def _fit_drawn(run: Run, s: RunStyle, canvas: Canvas, fit: PowerLawFit, f_top_n: float) -> list[Static]:
+    """The fitted curve from 0 to ``f_top_n``, its 95 % band (gamma's interval), and its figures."""
+    f = np.linspace(0.0, f_top_n, CURVE_POINTS)
     lo, hi = fit.gamma_ci95
-    curve = canvas.xy(f, fit.gamma_w_per_n1_5 * f**1.5)
+    curve = canvas.xy(f, fit.gamma_w_per_n1_5 * f**1.5)  # eq (3)
     band = [canvas.xy(f, lo * f**1.5), canvas.xy(f, hi * f**1.5)]
-    out.add(
+    return [
         Static(
             L.POWER_CURVE_FIT,
             rr.LineStrips2D(
@@ -171,7 +187,7 @@ def _fit(run: Run, s: RunStyle, out: Conversion, canvas: Canvas, plateaus: list[
             L.POWER_CURVE_BAND, rr.LineStrips2D(band, colors=[s.color(style.lighter(FIT_COLOR))] * 2, radii=[0.6] * 2)
         ),
         Static(L.FIT_REPORT, rr.TextDocument(_fit_report(run, fit), media_type="text/markdown")),
-    )
+    ]
 
 
 def _fit_report(run: Run, fit: PowerLawFit) -> str:
@@ -195,13 +211,6 @@ class Canvas:
 
     def __init__(self, f_max_n: float, p_max_w: float) -> None:
         self.f_max_n, self.p_max_w = f_max_n, p_max_w
-
-    @classmethod
-    def fitting(cls, thrust_n: FloatArray, power_w: FloatArray) -> Canvas:
-        """A canvas from 0 to a round number above the largest finite value on each axis."""
-        f = thrust_n[np.isfinite(thrust_n)]
-        p = power_w[np.isfinite(power_w)]
-        return cls(_round_up(float(f.max()) if f.size else 1.0), _round_up(float(p.max()) if p.size else 1.0))
 
     def xy(self, thrust_n: FloatArray, power_w: FloatArray) -> FloatArray:
         """(N, 2) canvas positions."""
@@ -238,18 +247,22 @@ class Canvas:
         ]
 
 
+def _finite_max(values: FloatArray) -> float:
+    """The largest finite value (0 if there is none)."""
+    finite = values[np.isfinite(values)]
+    return float(finite.max()) if finite.size else 0.0
+
+
 def _round_up(value: float) -> float:
-    """The next of 1, 2, 5 x 10^k at or above ``value`` (1 for non-positive values)."""
+    """The next round number (:data:`ROUND_STEPS` x 10^k) at or above ``value`` (1 for none)."""
     if not value > 0:
         return 1.0
-    exponent = math.floor(math.log10(value))
-    for step in (1.0, 2.0, 5.0, 10.0):
-        if step * 10**exponent >= value:
-            return float(step * 10**exponent)
-    return float(10 ** (exponent + 1))
+    scale = 10.0 ** math.floor(math.log10(value))
+    return next(step * scale for step in ROUND_STEPS if step * scale >= value * (1 - 1e-12))
 
 
 def _ticks(top: float) -> FloatArray:
-    """About five round ticks from 0 to ``top``."""
-    step = _round_up(top / 5)
+    """Four to ten round ticks from 0 to ``top``."""
+    scale = 10.0 ** math.floor(math.log10(top))
+    step = next(s * scale for s in (0.1, 0.2, 0.25, 0.5, 1.0, 2.0, 2.5, 5.0) if top / (s * scale) <= 8)
     return np.arange(0.0, top + step / 2, step)
