@@ -336,7 +336,10 @@ def _mass_properties(run: Run, s: RunStyle, out: Conversion) -> None:
             Static(L.PAYLOAD, rr.Boxes3D.from_fields(colors=[s.color(style.PAYLOAD)], fill_mode="solid")),
         )
         changes = np.flatnonzero(np.r_[True, np.abs(np.diff(payload_kg)) > 1e-6])
-        states = [f"payload {payload_kg[i]:.2f} kg ({what})" if carried[i] else f"no payload ({what})" for i in changes]
+        states = [
+            s.name(f"payload {payload_kg[i]:.2f} kg ({what})" if carried[i] else f"no payload ({what})")
+            for i in changes
+        ]
         out.add(Columns(L.PAYLOAD_STATE, rr.StateChange, times.take(changes), {"state": states}, source=topic))
 
 
