@@ -22,7 +22,6 @@ import subprocess
 import sys
 import tempfile
 import time
-import urllib.parse
 from pathlib import Path
 
 from playwright.sync_api import Page, sync_playwright
@@ -44,6 +43,15 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+def served_url(server: subprocess.Popen[str]) -> str:
+    """The page URL ``bench replay --web`` prints: "serving ... at URL (Ctrl-C to stop)"."""
+    assert server.stdout is not None
+    for line in server.stdout:
+        if line.startswith("serving "):
+            return line.split(" at ", 1)[1].split()[0]
+    raise RuntimeError(f"bench replay --web stopped (status {server.wait()}) without serving")
 
 
 def wait_for_port(port: int, deadline_s: float) -> None:
@@ -79,15 +87,13 @@ def main() -> int:
     width, height = (int(v) for v in args.size.split("x"))
     web_port = free_port()
     bench = Path(sys.executable).with_name("bench")
-    # the gRPC server port is rerun's default (9876); the web viewer's is free
     serve = [str(bench), "replay", *map(str, args.recordings), "--web", "--web-port", str(web_port)]
     if args.align:
         serve += ["--align", args.align]
-    server = subprocess.Popen(serve, cwd=ROOT)
+    server = subprocess.Popen(serve, cwd=ROOT, stdout=subprocess.PIPE, text=True)
     try:
+        url = served_url(server)
         wait_for_port(web_port, 60.0)
-        data_url = "rerun+http://127.0.0.1:9876/proxy"
-        url = f"http://127.0.0.1:{web_port}/?url={urllib.parse.quote(data_url, safe='')}"
         with tempfile.TemporaryDirectory() as profile, sync_playwright() as p:
             browser = p.chromium.launch_persistent_context(
                 profile,

@@ -15,7 +15,7 @@ import typer
 from bench.dashboards.layout import DASHBOARDS
 from bench.errors import UserError
 
-#: the web viewer's port (Rerun's default), the data's gRPC server takes Rerun's default 9876
+#: the web viewer's port (Rerun's default); the data's gRPC server takes a free port
 DEFAULT_WEB_PORT = 9090
 
 
@@ -63,6 +63,7 @@ def replay(
         typer.echo(f"wrote {save}: {what} in {time.perf_counter() - started:.2f} s")
     elif web:
         serve_web(result, web_port, on_ready=lambda url: typer.echo(f"serving {what} at {url} (Ctrl-C to stop)"))
+        typer.echo("stopped", err=True)
     else:
         show_native(result)
         typer.echo(f"opened the viewer on the {what}")

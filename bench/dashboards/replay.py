@@ -14,7 +14,9 @@ sample times of both count from the ``align`` event (default: each run's start).
 from __future__ import annotations
 
 import gc
+import socket
 import threading
+import urllib.parse
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -191,15 +193,25 @@ def show_native(replay: Replay) -> None:
 
 
 def serve_web(replay: Replay, web_port: int, on_ready: Callable[[str], None] | None = None) -> None:
-    """Serve the data and the web viewer on localhost until interrupted; ``on_ready(url)`` once they are up."""
+    """Serve the data (gRPC, on a free port) and the web viewer (on ``web_port``) on localhost until
+    Ctrl-C; ``on_ready(url)`` once both are up, with the page's URL (the data's address in it)."""
     stream = new_stream()
-    grpc_url = stream.serve_grpc(default_blueprint=replay.blueprint)
+    grpc_url = stream.serve_grpc(grpc_port=_free_port(), default_blueprint=replay.blueprint)
     write(replay, stream)
     stream.flush()
     rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=grpc_url)
     if on_ready is not None:
-        on_ready(f"http://localhost:{web_port}/?url={grpc_url}")
+        on_ready(f"http://localhost:{web_port}/?url={urllib.parse.quote(grpc_url, safe='')}")
     try:
         threading.Event().wait()  # until Ctrl-C
+    except KeyboardInterrupt:
+        pass
     finally:
         stream.disconnect()
+
+
+def _free_port() -> int:
+    """A TCP port free on localhost now (the OS's pick)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])

@@ -6,8 +6,11 @@ entity paths, sample counts, both timelines; the saved blueprints; two runs comp
 from __future__ import annotations
 
 import shutil
+import signal
+import socket
 import subprocess
 import sys
+import urllib.request
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -427,6 +430,36 @@ def test_align_on_an_event_of_the_run(tmp_path: Path) -> None:
     entities = read_rrd(save_rrd(build_replay([path], align="abort"), tmp_path / "aligned.rrd"))
     rows = entities[L.VEHICLE].times["Transform3D:translation"]
     assert rows[0][1] == -900_000_000 and rows[-1][1] == 80_000_000  # 0 at the kill, 0.9 s in
+
+
+# --- the web viewer -------------------------------------------------------------------------
+def test_web_serves_the_viewer_on_localhost_until_ctrl_c() -> None:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    cmd = [
+        sys.executable,
+        "-m",
+        "bench.cli",
+        "replay",
+        str(RECORDINGS / "hover.mcap"),
+        "--web",
+        "--web-port",
+        str(port),
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        line = proc.stdout.readline()
+        assert line.startswith("serving flight dashboard"), line
+        url = line.split(" at ", 1)[1].split()[0]
+        assert url.startswith(f"http://localhost:{port}/?url=rerun%2Bhttp%3A%2F%2F")
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10) as page:
+            assert page.status == 200 and b"<html" in page.read().lower()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=20)
+    assert proc.returncode == 0 and "stopped" in err and "Traceback" not in err, err
 
 
 # --- bad input --------------------------------------------------------------------------------
