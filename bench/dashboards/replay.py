@@ -14,7 +14,9 @@ sample times of both count from the ``align`` event (default: each run's start).
 from __future__ import annotations
 
 import gc
+import os
 import socket
+import sys
 import threading
 import urllib.parse
 from collections.abc import Callable, Iterator, Sequence
@@ -184,7 +186,10 @@ def save_rrd(replay: Replay, path: str | Path, *, row_by_row: bool = False) -> P
 
 
 def show_native(replay: Replay) -> None:
-    """Open the native viewer on the data (the viewer runs on after we exit)."""
+    """Open the native viewer on the data (the viewer runs on after we exit); ``UserError`` on a
+    Linux machine without a display, where the viewer could not open its window."""
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise UserError("no display for the native viewer here: use --web (a browser) or --save OUT.rrd")
     stream = new_stream()
     stream.spawn(default_blueprint=replay.blueprint)
     write(replay, stream)

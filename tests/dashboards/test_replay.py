@@ -509,6 +509,17 @@ def test_bad_input_is_one_line_and_exit_2(bench: Callable[..., tuple[int, str, s
     assert not out.exists()
 
 
+def test_no_display_for_the_native_viewer_says_what_to_do(
+    bench: Callable[..., tuple[int, str, str]], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the display check is Linux's")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    code, _, err = bench("replay", RECORDINGS / "hover.mcap")
+    assert_one_line_error(code, err, "no display", "--web", "--save")
+
+
 def test_bad_input_exits_2_from_the_console_script(tmp_path: Path) -> None:
     exe = shutil.which("bench", path=str(Path(sys.executable).parent)) or "bench"
     result = subprocess.run([exe, "replay", str(tmp_path / "gone.mcap")], capture_output=True, text=True, timeout=60)
