@@ -26,6 +26,7 @@ COMMAND_MODULES = (
     "bench.commands.showcase_cmds",  # showcase (make demo)
     "bench.commands.model_cmds",  # demo, morphology
     "bench.commands.telemetry_cmds",  # info, recover
+    "bench.commands.replay_cmds",  # replay
     "bench.commands.sim_cmds",  # sim
     "bench.commands.trial_cmds",  # trial
     "bench.commands.companion_cmds",  # companion
