@@ -28,60 +28,40 @@ import time
 from collections import Counter
 from pathlib import Path
 
-import numpy as np
 import rerun.chunk
 
+from bench.companion.decision import Companion
+from bench.companion.lockstep import LockstepCompanion
 from bench.dashboards.replay import build_replay, save_rrd
 from bench.sim.lockstep import run_lockstep
 from bench.sim.vehicle.vehicle import SimVehicle
 from bench.telemetry import messages as m
 from bench.telemetry.reader import open_recording
 from bench.telemetry.recorder import Recorder
-from benchmarks.bench_sim import MORPH_AT_S, PAYLOAD, morph_target, push_model
+from bench.vehicles import load_vehicle
+from benchmarks.bench_sim import PAYLOAD
 from benchmarks.report import md_table, write_section
 
-#: the messages the flight script writes itself
-Stamped = m.MassEstimate | m.MorphologyDecision | m.ServoCommand | m.VehicleCommand | m.Log
 FLIGHT_S = 60.0
 TARGET_S = 2.0
 ROUNDS = 3
-ESTIMATE_EVERY_MS = 100
 
 
 def record_flight(path: Path, flight_s: float = FLIGHT_S) -> None:
-    """The lockstep flight at 1 kHz, with the companion's topics written by the flight script."""
-    theta, _ = morph_target()
+    """The lockstep flight at 1 kHz, with the companion's decision object in the loop writing its topics."""
     veh = SimVehicle(payload=PAYLOAD, seed=7)
-    push_model(veh, np.full(4, np.pi / 4))
     t0_ns = time.time_ns()
     with Recorder(path) as rec:
-
-        def stamp(msg: Stamped, t_ms: int) -> int:
-            """Stamp ``msg`` at ``t_ms`` of flight; its log time is the same."""
-            t_ns = t0_ns + t_ms * 1_000_000
-            msg.timestamp.FromNanoseconds(t_ns)
-            return t_ns
+        loop = LockstepCompanion(Companion(load_vehicle()), recorder=rec, t0_ns=t0_ns)
 
         def script(t_s: float, v: SimVehicle) -> None:
-            t_ms = round(t_s * 1000)
-            if t_ms == 0:
+            if round(t_s * 1000) == 0:
                 v.arm()
                 v.takeoff(2.0)
                 cmd = m.VehicleCommand(name="takeoff", args=[2.0], result="ok")
-                rec.write("/vehicle/command", cmd, stamp(cmd, t_ms))
-            if t_ms % ESTIMATE_EVERY_MS == 0:
-                s = v.state
-                estimate = m.MassEstimate(mass_kg=s.mass_kg, payload_mass_kg=s.payload_mass_kg, source="estimate")
-                estimate.cog_body_m.x, estimate.cog_body_m.y = s.cog_body_m[0], s.cog_body_m[1]
-                rec.write("/companion/estimate", estimate, stamp(estimate, t_ms))
-            if t_ms == round(MORPH_AT_S * 1000):
-                decision = m.MorphologyDecision(theta_deg=np.degrees(theta), power_w=250.0, method="exact")
-                goal = m.ServoCommand(goal_theta_rad=theta, clamped=[False] * 4)
-                note = m.Log(level=m.Log.INFO, message="morph to the optimal morphology", name="companion")
-                for topic, msg in (("/companion/morphology", decision), ("/arms/command", goal), ("/log", note)):
-                    rec.write(topic, msg, stamp(msg, t_ms))
-                v.command_arms(theta.tolist())
-                push_model(v, theta)
+                cmd.timestamp.FromNanoseconds(t0_ns)
+                rec.write("/vehicle/command", cmd, t0_ns)
+            loop.poll(v)
 
         run_lockstep(veh, flight_s, recorder=rec, record_every=1, script=script, start_time_ns=t0_ns)
 

@@ -494,8 +494,11 @@ def _decision_text(
     decision: m.MorphologyDecision, theta_deg: FloatArray, before_deg: FloatArray | None, estimate: str | None
 ) -> str:
     """One decision: moved or held (against the previous decision, or the arms before the first),
-    on what estimate, and the figures of the chosen morphology."""
-    if before_deg is None:
+    on what estimate, and the figures of the chosen morphology. The companion says why itself
+    (``move``, ``reason``); recordings from before it did are judged by the angles."""
+    if decision.reason:
+        verdict = f"moved the arms: {decision.reason}" if decision.move else decision.reason
+    elif before_deg is None:
         verdict = "first decision"
     else:
         turn_deg = float(np.max(np.abs(theta_deg - before_deg)))

@@ -49,6 +49,10 @@ PROGRESS_PERIOD_S = 1.0
 SETTLED_REL = 0.03
 #: the Dynamixel twin's bus options in the simulated bench (packet timeout ~0.1 s, 5 retries)
 TWIN_BUS_OPTIONS = "latency_ms=50&retries=5"
+#: an abort lands within this (from 10 m at 0.7 m/s, and the disarm), else the motors are cut
+LAND_TIMEOUT_S = 25.0
+#: no telemetry on the flight link for this long: the link is lost
+LINK_LOST_S = 3.0
 #: grasp: the summary's hold is the carry's last seconds (at most half of it)
 CARRY_HOLD_S = 4.0
 
@@ -76,7 +80,7 @@ class _Flight:
 async def _hover(v: Vehicle, f: _Flight) -> None:
     spec = f.spec
     await v.wait_healthy()
-    async with v.flight_guard():
+    async with v.flight_guard(land_timeout_s=LAND_TIMEOUT_S):
         await _climb(v, f)
         f.phase = "hold (settling)"
         await v.sleep(spec.settle_hold_s)
@@ -91,7 +95,7 @@ async def _hover(v: Vehicle, f: _Flight) -> None:
 async def _grasp(v: Vehicle, f: _Flight) -> None:
     spec = f.spec
     await v.wait_healthy()
-    async with v.flight_guard():
+    async with v.flight_guard(land_timeout_s=LAND_TIMEOUT_S):
         await _climb(v, f)
         f.phase = "hover before the grab"
         await v.sleep(spec.settle_s)
@@ -184,6 +188,18 @@ async def _monitor(
             progress(_progress_line(f, state, now))
 
 
+async def _watch_link(f: _Flight, vehicle: Vehicle, abort: Callable[[str], None]) -> None:
+    """Abort when the flight link's telemetry stops (the vehicle's own failsafe then acts)."""
+    while f.phase not in ("landing", "landed"):
+        try:
+            await vehicle.position(timeout_s=LINK_LOST_S)
+        except BenchError:
+            if f.phase not in ("connecting", "landing", "landed"):
+                abort(f"MAVLink link lost: no telemetry for {LINK_LOST_S:g} s")
+                return
+        await asyncio.sleep(0.5)
+
+
 def _progress_line(f: _Flight, state: Any, now: float) -> str:
     text = f"{now:6.1f} s  {f.phase:24s}"
     if state is not None:
@@ -241,6 +257,7 @@ async def _run(
         fly = _hover if f.spec.kind == "hover" else _grasp
         flight = asyncio.create_task(fly(src.vehicle, f))
         monitor = asyncio.create_task(_monitor(f, src, abort, progress, on_phase))
+        watch = asyncio.create_task(_watch_link(f, src.vehicle, abort))
         with contextlib.suppress(NotImplementedError, RuntimeError):
             loop.add_signal_handler(signal.SIGINT, abort, "Ctrl-C")
         try:
@@ -253,9 +270,10 @@ async def _run(
         finally:
             with contextlib.suppress(NotImplementedError, RuntimeError):
                 loop.remove_signal_handler(signal.SIGINT)
-            monitor.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await monitor
+            for task in (monitor, watch):
+                task.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await task
 
 
 @contextlib.asynccontextmanager

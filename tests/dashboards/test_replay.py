@@ -216,10 +216,8 @@ def test_flight_entities_hold_the_vehicle_and_leave_out_what_is_absent(
     drawn = (L.BODY, L.VEHICLE, L.ARMS, L.ROTORS, L.THRUST, L.PAYLOAD, L.TRAJECTORY, L.SETPOINT, L.COMMANDS, L.TRIAL)
     for path in drawn:
         assert path in entities, path
-    for absent in (L.MASS_ESTIMATE, L.COG_ESTIMATE, L.DECISIONS):  # no companion topics in the shipped files
-        assert absent not in entities, absent
-    notes = entities[L.RUN_NOTES].static["TextDocument:text"][0]
-    assert "/companion/estimate" in notes and "/companion/morphology" in notes
+    for path in (L.MASS_ESTIMATE, L.COG_ESTIMATE, L.DECISIONS):  # the companion flew beside the script
+        assert path in entities, path
     # arms at the measured angles: each strip runs from a body corner out one arm length
     spec_d, spec_l = 0.120, 0.134  # recordings/*.mcap carry the paper's vehicle
     strips = np.asarray(entities[L.ARMS].cells["LineStrips3D:strips"][600], dtype=float)  # mid-carry, morphed

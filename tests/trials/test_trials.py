@@ -140,3 +140,15 @@ def test_showcase_refuses_an_output_that_is_a_file(tmp_path):
         timeout=60,
     )
     assert run.returncode == 2 and run.stderr.strip() == f"error: --out {target}: exists and is not a folder"
+
+
+@pytest.mark.timeout(200)
+def test_link_loss_mid_hover_aborts_and_keeps_the_recording(tmp_path):
+    def cut_the_link(phase: str, src: Sources) -> None:
+        if phase == "hold (settling)" and src.sitl is not None:
+            src.sitl.server.endpoints[0].peer = None  # the simulator stops sending to the flight script
+
+    spec = load_trial_spec(None, kind="hover", overrides={**HOVER, "seed": 5})
+    out = run_trial(spec, tmp_path / "link.mcap", on_phase=cut_the_link)
+    assert out["aborted"] == "MAVLink link lost: no telemetry for 3 s"
+    assert _complete(tmp_path / "link.mcap")
