@@ -20,10 +20,25 @@ def showcase(
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a folder", field="out")
     s = run_showcase(out, lambda line: typer.echo(line, err=True))
+    s["rerun"] = _rerun_files(s)
     _report(s)
     aborted = [k for k in ("hover_morphing", "hover_fixed", "grasp") if s[k].get("aborted")]
     if aborted:
         raise typer.Exit(3)
+
+
+def _rerun_files(s: dict[str, Any]) -> list[str]:
+    """Each recording as a Rerun file with the bench's dashboards (``bench replay REC --save``), and the
+    morphing and fixed hovers side by side."""
+    from bench.dashboards.replay import build_replay, save_rrd
+
+    out = Path(s["out"])
+    recordings = [Path(s[k]["recording"]) for k in ("hover_morphing", "hover_fixed", "grasp")]
+    recordings.append(Path(s["calibration"]["recording"]))
+    written = [str(save_rrd(build_replay([r]), r.with_suffix(".rrd"))) for r in recordings]
+    compare = build_replay([recordings[0], recordings[1]], align="takeoff")
+    written.append(str(save_rrd(compare, out / "hover_morphing_vs_fixed.rrd")))
+    return written
 
 
 def _report(s: dict[str, Any]) -> None:
@@ -62,6 +77,7 @@ def _report(s: dict[str, Any]) -> None:
         )
     for key in ("hover_morphing", "hover_fixed", "grasp"):
         lines.append(f"{key}: {s[key]['recording']}" + (f"  ABORTED: {s[key]['aborted']}" if s[key]["aborted"] else ""))
+    lines.append(f"Rerun files (open with `rerun FILE.rrd`, or `bench replay REC.mcap --web`): {', '.join(s['rerun'])}")
     lines.append(f"summary: {Path(s['out']) / 'summary.json'}")
     for line in lines:
         console.print(line)
