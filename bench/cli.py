@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib
 import sys
+from typing import NoReturn
 
 import typer
 
@@ -36,18 +37,41 @@ for _name in COMMAND_MODULES:
     importlib.import_module(_name).register(app)
 
 
-def main() -> None:
-    """Console-script entry point.
+def main(argv: list[str] | None = None) -> None:
+    """Console-script entry point (``argv``: the arguments, default ``sys.argv[1:]``).
 
-    Typer/click in standalone mode print usage errors on one line with exit status 2 and
-    turn Ctrl-C into "Aborted!"; errors our code raises for bad input (:class:`UserError`)
-    get the same treatment here: one line on stderr, exit status 2, no traceback.
+    Exit statuses: 0 done; 1 a comparison found differences (``params diff``, ``params generate
+    --check``) or a simulated flight crashed; 2 bad input -- a usage error (unknown option, a
+    value that does not parse) or a :class:`UserError` our code raised (a bad file, a number out
+    of range, a payload no morphology can carry, a device that is not there), each printed as
+    one line ``error: ...`` on stderr, never a traceback; 3 a safety trip (or a strict replay's
+    divergence) stopped a stand sweep, its recording kept; 130 Ctrl-C.
     """
     try:
-        app()  # standalone mode: exits by itself (SystemExit) with the command's status
+        # not standalone: click's own usage errors come back here, to be printed on one line
+        status = app(args=argv, standalone_mode=False)
     except UserError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        sys.exit(2)
+        _fail(str(exc))
+    except _ClickException as exc:
+        if type(exc).__name__ == "NoArgsIsHelpError":  # `bench stand`: the help was the answer
+            sys.exit(getattr(exc, "exit_code", 2))
+        ctx = getattr(exc, "ctx", None)
+        where = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
+        _fail(exc.format_message() + where, getattr(exc, "exit_code", 2))
+    except typer.Abort:
+        typer.echo("Aborted!", err=True)
+        sys.exit(130)
+    sys.exit(status if isinstance(status, int) else 0)
+
+
+#: click's base of every usage error (click itself, or the copy typer vendors from 0.2x on)
+_ClickException: type[Exception] = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException")
+
+
+def _fail(message: str, status: int = 2) -> NoReturn:
+    """One line on stderr, ``error: <message>``, and exit with ``status``."""
+    typer.echo(f"error: {' '.join(message.split())}", err=True)
+    sys.exit(status)
 
 
 if __name__ == "__main__":

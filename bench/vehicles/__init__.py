@@ -11,6 +11,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from bench.checks import check_int, check_number
 from bench.errors import SpecError
 from bench.model.vehicle import (
     ArmSpec,
@@ -21,9 +22,15 @@ from bench.model.vehicle import (
     ServoSpec,
     VehicleSpec,
 )
-from bench.tomlspec import check_number, read_toml
+from bench.tomlspec import read_toml
 
 PAPER_VEHICLE = Path(__file__).with_name("paper.toml")
+#: Upper bounds of the file's numbers: far beyond any multirotor a bench stand holds (the paper's
+#: is 2 kg and 0.4 m across), so that a number past them is a typo, not a vehicle. Every field
+#: has one; the unit-free ones are bounded where they are read.
+MAX_LENGTH_M = 5.0
+MAX_MASS_KG = 100.0
+MAX_THRUST_N = 1000.0
 
 
 class _Fields:
@@ -51,7 +58,10 @@ class _Fields:
         default: float | None = None,
     ) -> float:
         name = f"{self.prefix}.{key}"
-        return check_number(name, self._raw(key, default), gt=gt, ge=ge, le=le)
+        return check_number(name, self._raw(key, default), gt=gt, ge=ge, le=le, error=SpecError)
+
+    def integer(self, key: str, *, ge: int, le: int) -> int:
+        return check_int(f"{self.prefix}.{key}", self._raw(key, None), ge=ge, le=le, error=SpecError)
 
     def text(self, key: str, default: str | None = None) -> str:
         value = self._raw(key, default)
@@ -84,55 +94,59 @@ def parse_vehicle(doc: dict[str, Any]) -> VehicleSpec:
             field="rotor.spin_signs",
         )
     arm_spec = ArmSpec(
-        length_m=arm.num("length_m", gt=0),
-        rod_mass_kg=arm.num("rod_mass_kg", ge=0),
-        tip_mass_kg=arm.num("tip_mass_kg", ge=0),
+        length_m=arm.num("length_m", gt=0, le=MAX_LENGTH_M),
+        rod_mass_kg=arm.num("rod_mass_kg", ge=0, le=MAX_MASS_KG),
+        tip_mass_kg=arm.num("tip_mass_kg", ge=0, le=MAX_MASS_KG),
         theta_min_deg=arm.num("theta_min_deg", ge=0, le=90, default=0.0),
         theta_max_deg=arm.num("theta_max_deg", ge=0, le=90, default=90.0),
     )
     if arm_spec.theta_max_deg <= arm_spec.theta_min_deg:
         raise SpecError("arm.theta_max_deg: must be > arm.theta_min_deg", field="arm.theta_max_deg")
-    total = mass.num("total_kg", gt=0)
+    total = mass.num("total_kg", gt=0, le=MAX_MASS_KG)
     if total <= 4 * arm_spec.mass_kg:
         raise SpecError(
             f"mass.total_kg: {total:g} kg leaves no mass for the body after 4 arms of {arm_spec.mass_kg:g} kg",
             field="mass.total_kg",
         )
-    spacing = cons.num("min_rotor_spacing_m", ge=0, default=0.0)
+    spacing = cons.num("min_rotor_spacing_m", ge=0, le=MAX_LENGTH_M, default=0.0)
     name = doc.get("name", "vehicle")
     if not isinstance(name, str):
         raise SpecError(f"name: must be a string, got {name!r}", field="name")
     return VehicleSpec(
         name=name,
-        body=BodySpec(width_m=body.num("width_m", gt=0), height_m=body.num("height_m", gt=0)),
+        body=BodySpec(
+            width_m=body.num("width_m", gt=0, le=MAX_LENGTH_M), height_m=body.num("height_m", gt=0, le=MAX_LENGTH_M)
+        ),
         total_mass_kg=total,
         arm=arm_spec,
         rotor=RotorSpec(
-            disk_radius_m=rotor.num("disk_radius_m", gt=0),
-            air_density_kg_m3=rotor.num("air_density_kg_m3", gt=0),
-            gamma_w_per_n1_5=rotor.num("gamma_w_per_n1_5", gt=0),
-            torque_per_thrust_m=rotor.num("torque_per_thrust_m", gt=0),
+            disk_radius_m=rotor.num("disk_radius_m", gt=0, le=MAX_LENGTH_M),
+            air_density_kg_m3=rotor.num("air_density_kg_m3", gt=0, le=2.0),
+            gamma_w_per_n1_5=rotor.num("gamma_w_per_n1_5", gt=0, le=1000.0),
+            torque_per_thrust_m=rotor.num("torque_per_thrust_m", gt=0, le=1.0),
             spin_signs=tuple(int(s) for s in signs),  # type: ignore[arg-type]
-            mu_n_per_rad2_s2=rotor.num("mu_n_per_rad2_s2", gt=0),
-            max_thrust_n=rotor.num("max_thrust_n", gt=0),
-            time_constant_s=rotor.num("time_constant_s", ge=0),
+            mu_n_per_rad2_s2=rotor.num("mu_n_per_rad2_s2", gt=0, le=1.0),
+            max_thrust_n=rotor.num("max_thrust_n", gt=0, le=MAX_THRUST_N),
+            time_constant_s=rotor.num("time_constant_s", ge=0, le=10.0),
             prop=rotor.text("prop", ""),
         ),
         payload=PayloadSpec(
-            cube_side_m=payload.num("cube_side_m", gt=0),
-            grasp_mass_kg=payload.num("grasp_mass_kg", ge=0),
+            cube_side_m=payload.num("cube_side_m", gt=0, le=MAX_LENGTH_M),
+            grasp_mass_kg=payload.num("grasp_mass_kg", ge=0, le=MAX_MASS_KG),
             grasp_at_body_m=payload.vector("grasp_at_body_m", 2),  # type: ignore[arg-type]
         ),
-        servo=ServoSpec(model=servo.text("model", "servo"), max_speed_rad_s=servo.num("max_speed_rad_s", gt=0)),
+        servo=ServoSpec(
+            model=servo.text("model", "servo"), max_speed_rad_s=servo.num("max_speed_rad_s", gt=0, le=100.0)
+        ),
         battery=BatterySpec(
-            cells=int(battery.num("cells", gt=0)),
-            capacity_mah=battery.num("capacity_mah", gt=0),
-            nominal_voltage_v=battery.num("nominal_voltage_v", gt=0),
+            cells=battery.integer("cells", ge=1, le=24),
+            capacity_mah=battery.num("capacity_mah", gt=0, le=1e6),
+            nominal_voltage_v=battery.num("nominal_voltage_v", gt=0, le=100.0),
             usable_fraction=battery.num("usable_fraction", gt=0, le=1),
-            avionics_power_w=battery.num("avionics_power_w", ge=0),
+            avionics_power_w=battery.num("avionics_power_w", ge=0, le=10_000.0),
         ),
         min_rotor_spacing_m=spacing if spacing > 0 else None,
-        gravity_m_s2=env.num("gravity_m_s2", gt=0, default=9.81),
+        gravity_m_s2=env.num("gravity_m_s2", gt=0, le=30.0, default=9.81),
     )
 
 

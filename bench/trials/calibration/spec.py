@@ -18,9 +18,10 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from bench.checks import check_number
 from bench.devices.stand.base import THROTTLE_MAX_US, THROTTLE_MIN_US, SafetyLimits
 from bench.errors import SpecError
-from bench.tomlspec import check_number, read_toml
+from bench.tomlspec import read_toml
 
 DIRECTIONS = ("up", "down", "up-down")
 MODES = ("steps", "ramp")
@@ -131,7 +132,7 @@ class _Table:
         value = self.table.get(key, default)
         if value is None:
             raise SpecError(f"{name}: missing", field=name)
-        return check_number(name, value, gt=gt, ge=ge, le=le)
+        return check_number(name, value, gt=gt, ge=ge, le=le, error=SpecError)
 
     def integer(self, key: str, default: int, *, ge: int, le: int) -> int:
         name = f"{self.name}.{key}"
