@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> None:
             sys.exit(getattr(exc, "exit_code", 2))
         ctx = getattr(exc, "ctx", None)
         where = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
-        _fail(exc.format_message() + where, getattr(exc, "exit_code", 2))
+        _fail(str(getattr(exc, "format_message", exc.__str__)()) + where, getattr(exc, "exit_code", 2))
     except typer.Abort:
         typer.echo("Aborted!", err=True)
         sys.exit(130)

@@ -26,6 +26,7 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
 
+from bench.checks import short
 from bench.devices.arms import open as arms_open
 from bench.devices.arms.base import ArmSet, FaultCallback
 from bench.devices.arms.calibration import ArmsCalibration
@@ -39,12 +40,14 @@ from bench.devices.vehicle.base import FlightLimits, Vehicle
 from bench.devices.vehicle.hw import VehicleLink
 from bench.errors import BadConnectionString, UserError
 from bench.model.vehicle import VehicleSpec
-from bench.sim.dxl.bus import start_dxl_bus
+from bench.sim.dxl.bus import DxlBusSim, start_dxl_bus
 from bench.sim.sitl import Sitl, SitlConfig, build_sitl
 from bench.sim.stand.faults import SimFault
 from bench.sim.stand.server import IDLE_W_DEFAULT, SimStand, start_sim_stand
 from bench.telemetry.recorder import Recorder
 
+#: seeds are numpy's (any non-negative integer); bounded so that a typo of 300 digits is refused
+MAX_SEED = 2**63 - 1
 STAND_SIM_OPTIONS = (
     "seed",
     "gamma",
@@ -116,10 +119,10 @@ def _start_stand_twin(cs: ConnectionString) -> SimStand:
     try:
         check_stand_twin(gamma, idle_w, time_scale)
     except UserError as exc:
-        raise BadConnectionString(f"{cs.raw}: {exc}", field=exc.field) from None
+        raise BadConnectionString(f"{cs.shown}: {exc}", field=exc.field) from None
     return start_sim_stand(
         cs.option("link"),
-        seed=cs.int_option("seed", 0),
+        seed=cs.int_option("seed", 0, ge=0, le=MAX_SEED),
         gamma=gamma,
         idle_w=idle_w,
         time_scale=time_scale,
@@ -138,13 +141,15 @@ def _stand_fault(cs: ConnectionString) -> tuple[SimFault, ...]:
                 kind,
                 at_s=cs.float_option("fault_at_s", 0.0),
                 at_throttle_us=None if at_throttle is None else cs.float_option("fault_at_throttle_us", 0),
-                duration_s=cs.float_option("fault_duration_s", math.inf),
+                duration_s=cs.float_option("fault_duration_s", math.inf),  # absent: for ever
                 magnitude=cs.float_option("fault_magnitude", 0.0),
                 channel=cs.option("fault_channel", "thrust_n") or "thrust_n",
             ),
         )
-    except ValueError as exc:
-        raise BadConnectionString(f"{cs.raw}: {exc}", field="fault") from None
+    except BadConnectionString:
+        raise
+    except (ValueError, UserError) as exc:  # SimFault's own checks
+        raise BadConnectionString(f"{cs.shown}: {exc}", field=getattr(exc, "field", None) or "fault") from None
 
 
 # --- the arms -----------------------------------------------------------------------------------
@@ -160,23 +165,22 @@ def open_arms(
     cs = parse(connection, allowed=("serial", "sim", "replay"))
     if cs.scheme != "sim":
         return arms_open.open_arms(connection, spec=spec, calibration=calibration, recorder=recorder, on_fault=on_fault)
-    cs.check_options(ARMS_SIM_OPTIONS)
     cal = arms_open.resolve_calibration(cs, calibration)
-    drop, corrupt, garbage = (_probability(cs, name) for name in ("drop", "corrupt", "garbage"))
-    bus = start_dxl_bus(cs.option("link"), calibration=cal, seed=cs.int_option("seed", 0))
+    bus = start_arms_twin(cs, cal)
     try:
-        bus.set_line_faults(drop=drop, corrupt=corrupt, garbage=garbage)
         return DxlArms(bus.port_path, on_close=bus.close, **arms_open.bus_arguments(cs, cal, spec, recorder, on_fault))
     except BaseException:
         bus.close()
         raise
 
 
-def _probability(cs: ConnectionString, name: str) -> float:
-    p = cs.float_option(name, 0.0)
-    if not 0.0 <= p <= 1.0:
-        raise BadConnectionString(f"{cs.raw}: {name}={p:g} must be a probability in [0, 1]", field=name)
-    return p
+def start_arms_twin(cs: ConnectionString, calibration: ArmsCalibration) -> DxlBusSim:
+    """The simulated servo bus of a ``sim://`` arms connection string, started (options checked first)."""
+    cs.check_options(ARMS_SIM_OPTIONS)
+    drop, corrupt, garbage = (cs.float_option(name, 0.0, ge=0.0, le=1.0) for name in ("drop", "corrupt", "garbage"))
+    bus = start_dxl_bus(cs.option("link"), calibration=calibration, seed=cs.int_option("seed", 0, ge=0, le=MAX_SEED))
+    bus.set_line_faults(drop=drop, corrupt=corrupt, garbage=garbage)
+    return bus
 
 
 # --- the vehicle --------------------------------------------------------------------------------
@@ -229,9 +233,7 @@ async def sim_link(
 
 
 def _sitl_config(cs: ConnectionString) -> SitlConfig:
-    noise = cs.int_option("noise", 1)
-    if noise not in (0, 1):
-        raise BadConnectionString(f"{cs.raw}: noise={noise} must be 0 or 1", field="noise")
+    noise = cs.int_option("noise", 1, ge=0, le=1)
     return SitlConfig(
         vehicle=cs.option("vehicle", "morphing"),  # type: ignore[arg-type]  # build_sitl checks it
         controller=cs.option("controller"),  # type: ignore[arg-type]
@@ -240,7 +242,7 @@ def _sitl_config(cs: ConnectionString) -> SitlConfig:
         pickup_mass_kg=cs.float_option("pickup_mass", 0.0),
         pickup_at_m=_xy(cs, "pickup_at"),
         speed=cs.float_option("speed", 1.0),
-        seed=cs.int_option("seed", 0),
+        seed=cs.int_option("seed", 0, ge=0, le=MAX_SEED),
         noise=noise == 1,
     )
 
@@ -250,5 +252,7 @@ def _xy(cs: ConnectionString, name: str) -> tuple[float, float]:
     try:
         x, y = (float(v) for v in text.split(","))
     except ValueError:
-        raise BadConnectionString(f"{cs.raw}: {name}={text!r} must be X,Y in m (body frame)", field=name) from None
+        raise BadConnectionString(
+            f"{cs.shown}: {name}={short(text)} must be X,Y in m (body frame)", field=name
+        ) from None
     return x, y

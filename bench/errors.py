@@ -35,6 +35,11 @@ class InfeasiblePayload(UserError):
     """No morphology can carry this payload within the rotor thrust limits."""
 
 
+class InfeasibleResult(UserError):
+    """A method's answer needs a hover thrust outside [0, max_thrust] although some morphology
+    carries the payload: the method fell short, and its answer is no result."""
+
+
 class InvalidMorphology(UserError):
     """Arm angles outside the travel, non-finite, or violating the rotor spacing."""
 

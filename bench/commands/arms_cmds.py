@@ -11,20 +11,29 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from bench.connect import open_arms
+from bench.checks import check_int, check_number
+from bench.commands.connect_opt import accept, connect_option
+from bench.connect import open_arms, start_arms_twin
 from bench.devices.arms import ArmSet, ArmsState, load_calibration
 from bench.devices.arms.hw import scan_bus
+from bench.devices.arms.open import BUS_OPTIONS
 from bench.devices.arms.xm430 import MODEL_XM430_W350, hardware_error_text
-from bench.devices.uri import parse
 from bench.errors import DeviceError, ServoFault
-from bench.sim.dxl.bus import start_dxl_bus
 
 arms_app = typer.Typer(
     help="The arm servos (Dynamixel XM430 bus): scan, status, move, torque, reboot.", no_args_is_help=True
 )
 
-CONNECT_HELP = "serial:///dev/ttyUSB0?baud=57600, sim:// (a simulated bus) or replay://run.mcap"
-Connect = typer.Option("sim://", "--connect", "-c", envvar="BENCH_ARMS", help=CONNECT_HELP)
+EXAMPLES = {
+    "serial": "serial:///dev/ttyUSB0?baud=57600",
+    "sim": "sim:// (a simulated bus)",
+    "replay": "replay://run.mcap (a recording)",
+}
+#: a recording can be read (status) but not scanned, moved, switched or rebooted
+READ_SCHEMES = ("serial", "sim", "replay")
+DRIVE_SCHEMES = ("serial", "sim")
+ReadConnect = connect_option(EXAMPLES, READ_SCHEMES, "sim://", envvar="BENCH_ARMS")
+DriveConnect = connect_option(EXAMPLES, DRIVE_SCHEMES, "sim://", envvar="BENCH_ARMS")
 
 
 class TorqueSwitch(StrEnum):
@@ -33,8 +42,10 @@ class TorqueSwitch(StrEnum):
 
 
 @contextlib.contextmanager
-def _arms(connect: str) -> Iterator[ArmSet]:
-    """Open the arms; a servo fault becomes a one-line DeviceError (exit status 2)."""
+def _arms(connect: str, schemes: tuple[str, ...] = DRIVE_SCHEMES) -> Iterator[ArmSet]:
+    """Open the arms (refusing schemes the command does not take); a servo fault becomes a
+    one-line DeviceError (exit status 2)."""
+    accept(connect, schemes)
     try:
         with open_arms(connect) as arms:
             yield arms
@@ -67,15 +78,18 @@ def _status_table(state: ArmsState) -> Table:
 
 
 @arms_app.command("scan")
-def scan(connect: str = Connect) -> None:
+def scan(connect: str = DriveConnect) -> None:
     """Broadcast-ping the bus and list the servos that answer."""
-    cs = parse(connect, allowed=("serial", "sim"))
+    cs = accept(connect, DRIVE_SCHEMES)
+    if cs.scheme == "serial":
+        cs.check_options(BUS_OPTIONS)
     cal = load_calibration(cs.option("calibration"))
+    baud = cs.baud()
     if cs.scheme == "sim":
-        with start_dxl_bus(calibration=cal) as bus:
-            found = scan_bus(bus.port_path, cs.int_option("baud", 57600))
+        with start_arms_twin(cs, cal) as bus:
+            found = scan_bus(bus.port_path, baud)
     else:
-        found = scan_bus(cs.target, cs.int_option("baud", 57600))
+        found = scan_bus(cs.target, baud)
     arm_of = {c.servo_id: c.arm for c in cal.arms}
     table = Table(title=f"servos on {connect}")
     for col in ("id", "model", "firmware", "arm"):
@@ -91,23 +105,24 @@ def scan(connect: str = Connect) -> None:
 
 
 @arms_app.command("status")
-def status(connect: str = Connect) -> None:
+def status(connect: str = ReadConnect) -> None:
     """Read every servo once and show angles, currents, temperatures, errors and counters."""
-    with _arms(connect) as arms:
+    with _arms(connect, READ_SCHEMES) as arms:
         Console().print(_status_table(arms.poll()))
 
 
 @arms_app.command("move")
 def move(
     theta_deg: list[float] = typer.Argument(..., help="four arm angles, deg (arms 1..4)"),
-    connect: str = Connect,
+    connect: str = DriveConnect,
     wait: bool = typer.Option(True, help="wait until the arms reach their goals"),
     torque_on: bool = typer.Option(False, "--torque-on", help="turn the torque on first"),
-    timeout_s: float = typer.Option(5.0, help="how long to wait, s"),
+    timeout_s: float = typer.Option(5.0, help="how long to wait, s (0..600)"),
 ) -> None:
     """Move the arms (clamped to their travel); Ctrl-C holds them where they are."""
     if len(theta_deg) != 4:
         raise DeviceError(f"need four angles (arms 1..4), got {len(theta_deg)}", field="theta_deg")
+    check_number("--timeout-s", timeout_s, gt=0, le=600.0, unit="s")
     with _arms(connect) as arms:
         try:
             if torque_on:
@@ -136,7 +151,7 @@ def move(
 
 
 @arms_app.command("torque")
-def torque(switch: TorqueSwitch = typer.Argument(..., help="on or off"), connect: str = Connect) -> None:
+def torque(switch: TorqueSwitch = typer.Argument(..., help="on or off"), connect: str = DriveConnect) -> None:
     """Torque on (each arm holds where it is) or off (the arms go limp)."""
     with _arms(connect) as arms:
         if switch is TorqueSwitch.on:
@@ -150,8 +165,9 @@ def torque(switch: TorqueSwitch = typer.Argument(..., help="on or off"), connect
 
 
 @arms_app.command("reboot")
-def reboot(servo_id: int = typer.Argument(..., help="Dynamixel id"), connect: str = Connect) -> None:
+def reboot(servo_id: int = typer.Argument(..., help="Dynamixel id (0..252)"), connect: str = DriveConnect) -> None:
     """Reboot one servo: clears its hardware error; settings and torque are restored."""
+    check_int("servo id", servo_id, ge=0, le=252)
     with _arms(connect) as arms:
         arms.reboot(servo_id)
         Console().print(_status_table(arms.poll()))

@@ -26,6 +26,7 @@ from bench.trials.calibration.store import load_vehicle_calibrated
 
 if TYPE_CHECKING:
     from bench.model.morphology import MorphologyResult
+    from bench.model.morphology.result import ThrustViolation
 
 
 class Method(StrEnum):
@@ -67,6 +68,15 @@ def _figure_json(fig: MorphologyFigures) -> dict[str, Any]:
     }
 
 
+def _x_json(x_fig: MorphologyFigures, violation: ThrustViolation | None) -> dict[str, Any]:
+    """The X configuration's figures; when it cannot hover, its thrusts and why, the rest null."""
+    doc = _figure_json(x_fig)
+    if violation is not None:
+        doc.update(dict.fromkeys(("efficiency", "efficiency_rel", "controllability", "power_w", "flight_time_min")))
+    doc.update(feasible=violation is None, infeasible=None if violation is None else str(violation))
+    return doc
+
+
 def _fmt4(values: np.ndarray, digits: int) -> str:
     """Four values as one compact cell, e.g. ``12.9/83.1/83.1/12.9``."""
     return "/".join(f"{v + 0.0:.{digits}f}" for v in values)
@@ -92,31 +102,34 @@ def morphology(
 ) -> None:
     """The optimal arm angles for a payload (max efficiency, then controllability), beside the X configuration."""
     from bench.model.morphology import evaluate_morphology, optimal_morphology
-    from bench.model.morphology.result import validate_payload
+    from bench.model.morphology.result import thrust_violation, validate_payload
 
     spec = _spec(vehicle, no_spacing)
     payload = validate_payload(Payload(payload_mass, payload_at))
-    t0 = time.perf_counter()
+    t0 = time.perf_counter()  # a method whose answer cannot fly raises (exit 2): it is never printed
     if theta_deg is not None:
         result = evaluate_morphology(spec, np.radians(np.asarray(theta_deg, dtype=float)), payload)
     else:
         result = optimal_morphology(spec, payload, method=method.value)
     solve_time_s = time.perf_counter() - t0
     x_fig = evaluate(spec, X_CONFIG_RAD, payload)
+    x_bad = thrust_violation(x_fig.thrust_n, spec.rotor.max_thrust_n)
     if as_json:
         doc = _figure_json(result.figures)
         doc.update(
             solve_time_s=solve_time_s,
             method=result.method,
             equal_thrust_reachable=result.equal_thrust_reachable,
-            x_config=_figure_json(x_fig),
+            x_config=_x_json(x_fig, x_bad),
         )
         typer.echo(json.dumps(doc, indent=2))
         return
-    _print_result(result, x_fig, solve_time_s)
+    _print_result(result, x_fig, x_bad, solve_time_s)
 
 
-def _print_result(result: MorphologyResult, x_fig: MorphologyFigures, solve_time_s: float) -> None:
+def _print_result(
+    result: MorphologyResult, x_fig: MorphologyFigures, x_bad: ThrustViolation | None, solve_time_s: float
+) -> None:
     fig = result.figures
     p = result.payload
     title = f"morphology ({result.method}) for {p.mass_kg:g} kg at ({p.pos_body_m[0]:g}, {p.pos_body_m[1]:g}) m" + (
@@ -126,13 +139,21 @@ def _print_result(result: MorphologyResult, x_fig: MorphologyFigures, solve_time
     table.add_column("")
     table.add_column(result.method, justify="right")
     table.add_column("X configuration", justify="right")
+
+    def x(text: str) -> str:  # the X configuration's figure, unless it cannot hover this payload
+        return text if x_bad is None else "-"
+
     table.add_row("theta (deg)", _fmt4(fig.theta_deg, 2), _fmt4(x_fig.theta_deg, 2))
-    table.add_row("thrust (N)", _fmt4(fig.thrust_n, 3), _fmt4(x_fig.thrust_n, 3))
-    table.add_row("efficiency eta (N/W)", f"{fig.efficiency:.6f}", f"{x_fig.efficiency:.6f}")
-    table.add_row("eta / eta of equal thrusts", f"{fig.efficiency_rel:.6f}", f"{x_fig.efficiency_rel:.6f}")
-    table.add_row("controllability C (rad/s^2/N)", f"{fig.controllability:.4f}", f"{x_fig.controllability:.4f}")
-    table.add_row("hover power (W)", f"{fig.power_w:.2f}", f"{x_fig.power_w:.2f}")
-    table.add_row("flight time (min)", f"{fig.flight_time_min:.2f}", f"{x_fig.flight_time_min:.2f}")
+    table.add_row(
+        "thrust (N)",
+        _fmt4(fig.thrust_n, 3),
+        _fmt4(x_fig.thrust_n, 3) if x_bad is None else f"cannot hover: {x_bad.brief()}",
+    )
+    table.add_row("efficiency eta (N/W)", f"{fig.efficiency:.6f}", x(f"{x_fig.efficiency:.6f}"))
+    table.add_row("eta / eta of equal thrusts", f"{fig.efficiency_rel:.6f}", x(f"{x_fig.efficiency_rel:.6f}"))
+    table.add_row("controllability C (rad/s^2/N)", f"{fig.controllability:.4f}", x(f"{x_fig.controllability:.4f}"))
+    table.add_row("hover power (W)", f"{fig.power_w:.2f}", x(f"{x_fig.power_w:.2f}"))
+    table.add_row("flight time (min)", f"{fig.flight_time_min:.2f}", x(f"{x_fig.flight_time_min:.2f}"))
     if result.method != "given":
         table.add_row("solve time (ms)", f"{solve_time_s * 1e3:.2f}", "")
     console = _console()
@@ -150,7 +171,7 @@ def demo(
 ) -> None:
     """Optimal morphologies for the paper's payload grid (+x, +y, diagonal; 0-20 cm) against the X configuration."""
     from bench.model.morphology import optimal_morphology, paper_payload_cases
-    from bench.model.morphology.result import validate_payload
+    from bench.model.morphology.result import thrust_violation, validate_payload
 
     spec = _spec(vehicle, no_spacing)
     validate_payload(Payload(payload_mass, (0.0, 0.0)))
@@ -162,25 +183,37 @@ def demo(
     )
     for col in ("dir", "cm", "theta (deg)", "eta (N/W)", "C", "power (W)", "saved %", "flight (min)", "gained (min)"):
         table.add_column(col, justify="right", no_wrap=True)
+    rows, uncarried = [], []
     for case in paper_payload_cases(payload_mass):
-        x_fig = evaluate(spec, X_CONFIG_RAD, case.payload)
         try:
             fig = optimal_morphology(spec, case.payload).figures
-        except InfeasiblePayload as exc:  # an infeasible case is a row, not the end of the demo
-            table.add_row(case.direction, f"{case.distance_m * 100:g}", str(exc), *[""] * 6)
+        except InfeasiblePayload as exc:
+            uncarried.append((case, exc))
             continue
-        saved = 100.0 * (1.0 - fig.power_w / x_fig.power_w)
-        table.add_row(
-            case.direction,
-            f"{case.distance_m * 100:g}",
-            _fmt4(fig.theta_deg, 1),
-            f"{fig.efficiency:.5f}",
-            f"{fig.controllability:.2f}",
-            f"{fig.power_w:.1f}",
-            f"{saved:.2f}",
-            f"{fig.flight_time_min:.2f}",
-            f"{fig.flight_time_min - x_fig.flight_time_min:+.2f}",
+        x_fig = evaluate(spec, X_CONFIG_RAD, case.payload)
+        x_flies = thrust_violation(x_fig.thrust_n, spec.rotor.max_thrust_n) is None
+        rows.append(
+            (
+                case.direction,
+                f"{case.distance_m * 100:g}",
+                _fmt4(fig.theta_deg, 1),
+                f"{fig.efficiency:.5f}",
+                f"{fig.controllability:.2f}",
+                f"{fig.power_w:.1f}",
+                f"{100.0 * (1.0 - fig.power_w / x_fig.power_w):.2f}" if x_flies else "X cannot hover",
+                f"{fig.flight_time_min:.2f}",
+                f"{fig.flight_time_min - x_fig.flight_time_min:+.2f}" if x_flies else "",
+            )
         )
+    if uncarried:  # a grid the vehicle cannot carry is no table: one line, exit status 2
+        where = ", ".join(f"{c.direction} {c.distance_m * 100:g} cm" for c, _ in uncarried)
+        raise InfeasiblePayload(
+            f"{len(uncarried)} of {len(rows) + len(uncarried)} cases of the grid cannot be carried ({where}): "
+            f"{uncarried[0][1]}",
+            field="payload_mass",
+        )
+    for row in rows:
+        table.add_row(*row)
     console = _console()
     console.print(table)
     console.print(

@@ -1,7 +1,8 @@
 """`bench calibrate` and `bench stand ...`: the rotor test stand (thin: parse, call, present).
 
-Exit status: 0 done, 2 a user error (bad spec, CSV, connection, lost link), 3 a safety trip or
-a replay divergence in strict mode stopped the sweep (the recording and plateaus are kept).
+Exit status: 0 done, 2 a user error (bad spec, CSV, connection, lost link, a fit the quality
+gates rejected, an e-stop the stand did not confirm), 3 a safety trip or a replay divergence in
+strict mode stopped the sweep (the recording and plateaus are kept).
 """
 
 from __future__ import annotations
@@ -18,12 +19,15 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from bench.checks import check_int, check_number
+from bench.commands.connect_opt import accept, connect_help, connect_option
 from bench.connect import open_stand
-from bench.devices.stand.hw import DEFAULT_BAUD, send_estop
-from bench.devices.uri import parse
-from bench.errors import SafetyTrip, UserError
-from bench.trials.calibration.spec import load_sweep_spec
-from bench.trials.calibration.store import calibration_dir, current_record, list_records, set_current
+from bench.devices.stand.base import LIMIT_RANGES
+from bench.devices.stand.hw import DEFAULT_BAUD, ESTOP_CONFIRM_S, send_estop
+from bench.devices.stand.protocol import MAX_STREAM_HZ
+from bench.errors import CalibrationError, DeviceError, SafetyTrip, SpecError, UserError
+from bench.trials.calibration.spec import SweepSpec, load_sweep_spec, recorded_sweep_spec, spec_differences
+from bench.trials.calibration.store import calibration_dir, current_record, scan_store, set_current
 
 if TYPE_CHECKING:  # the fit pulls in scipy and matplotlib: import it only when calibrating
     from bench.trials.calibration.run import CalibrationOutcome
@@ -31,16 +35,21 @@ if TYPE_CHECKING:  # the fit pulls in scipy and matplotlib: import it only when 
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_SPEC = REPO / "sweeps" / "default.toml"
 DEFAULT_CONNECT = "sim://?time_scale=20"
-CONNECT_HELP = (
-    "serial:///dev/ttyACM0?baud=921600, sim://?seed=1&gamma=8.9&time_scale=20 (the simulated stand), "
-    "or replay://REC.mcap"
-)
+EXAMPLES = {
+    "serial": "serial:///dev/ttyACM0?baud=921600",
+    "sim": "sim://?seed=1&gamma=8.9&time_scale=20 (the simulated stand)",
+    "replay": "replay://REC.mcap (a recording)",
+}
+#: what each command takes: a recording can be read (identify, monitor) but not tared or stopped
+READ_SCHEMES = ("serial", "sim", "replay")
+DRIVE_SCHEMES = ("serial", "sim")
 EXIT_STOPPED = 3
 
 stand_app = typer.Typer(
     help="The rotor thrust stand: identify, tare, e-stop, monitor, calibration store.", no_args_is_help=True
 )
-Connect = typer.Option(DEFAULT_CONNECT, "--connect", "-c", envvar="BENCH_STAND", help=CONNECT_HELP)
+ReadConnect = connect_option(EXAMPLES, READ_SCHEMES, DEFAULT_CONNECT, envvar="BENCH_STAND")
+DriveConnect = connect_option(EXAMPLES, DRIVE_SCHEMES, DEFAULT_CONNECT, envvar="BENCH_STAND")
 
 
 class Backend(StrEnum):
@@ -87,6 +96,12 @@ def _present(outcome: CalibrationOutcome, as_json: bool, source: str) -> None:
             )
         o = fit.offset
         table.add_row("with offset", f"P = {o.c_w:.3g} W + {o.gamma_w_per_n1_5:.4f} f^1.5")
+        if outcome.outliers:
+            left = "left out of the fit" if outcome.outliers_dropped else "in the fit"
+            table.add_row(
+                "outliers", f"{len(outcome.outliers)} {left}: " + "; ".join(o.describe() for o in outcome.outliers)
+            )
+        table.add_row("quality", "REJECTED, not made current (why: on stderr)" if outcome.rejected else "passed")
     for label, path in (
         ("record", outcome.record_path),
         ("recording", outcome.recording_path),
@@ -106,10 +121,14 @@ def _out_dir(out: Path | None) -> Path:
 
 
 def calibrate(
-    connect: str | None = typer.Option(None, "--connect", "-c", help=CONNECT_HELP + f" [default: {DEFAULT_CONNECT}]"),
+    connect: str | None = typer.Option(
+        None, "--connect", "-c", help=connect_help(EXAMPLES, READ_SCHEMES) + f" [default: {DEFAULT_CONNECT}]"
+    ),
     backend: Backend | None = typer.Option(None, "--backend", help="sim, or replay with --recording"),
     recording: Path | None = typer.Option(None, "--recording", help="the MCAP to replay (--backend replay)"),
-    spec_path: Path = typer.Option(DEFAULT_SPEC, "--spec", help="sweep spec TOML"),
+    spec_path: Path | None = typer.Option(
+        None, "--spec", help="sweep spec TOML [default: sweeps/default.toml; for a replay the recording's own]"
+    ),
     out: Path | None = typer.Option(None, "-o", "--out", help="output folder [default: out/calibration/<time>]"),
     from_csv: Path | None = typer.Option(None, "--from-csv", help="fit an RCbenchmark / Tyto CSV log instead"),
     min_thrust_n: float | None = typer.Option(None, "--min-thrust", help="leave out plateaus below this, N"),
@@ -117,31 +136,45 @@ def calibrate(
     activate: bool | None = typer.Option(
         None, "--activate/--no-activate", help="make the record current [default: yes for serial:// and CSV]"
     ),
+    drop_outliers: bool = typer.Option(
+        False, "--drop-outliers", help="leave the outliers the quality gates find out of the fit (named in the record)"
+    ),
     as_json: bool = typer.Option(False, "--json", help="print the fit as JSON"),
 ) -> None:
-    """Calibrate the rotor power law P = gamma f^1.5 (eq 3) on the stand, a recording, or a CSV log."""
-    from bench.trials.calibration.run import calibrate_csv, calibrate_stand
+    """Calibrate the rotor power law P = gamma f^1.5 (eq 3) on the stand, a recording, or a CSV log.
 
-    if min_thrust_n is not None and not min_thrust_n >= 0:
-        raise UserError(f"--min-thrust: must be >= 0, got {min_thrust_n:g}", field="min_thrust_n")
+    The fit must pass the quality gates (R^2, residuals, a plausible gamma, enough plateaus, no
+    outliers) to be stored as usable; one that fails is stored as rejected, never made current,
+    and the command exits with status 2 saying why.
+    """
+    from bench.trials.calibration.run import calibrate_csv, calibrate_stand, prepare_output
+
+    if min_thrust_n is not None:
+        check_number("--min-thrust", min_thrust_n, ge=0, le=LIMIT_RANGES["thrust_n_max"][1], unit="N")
+    check_number("--settle", settle_s, ge=0, le=60.0, unit="s")
     out_dir = _out_dir(out)
     if from_csv is not None:
-        if connect is not None or backend is not None or recording is not None:
-            raise UserError("--from-csv fits a log: it takes no --connect/--backend/--recording", field="from_csv")
+        if connect is not None or backend is not None or recording is not None or spec_path is not None:
+            raise UserError(
+                "--from-csv fits a log: it takes no --connect/--backend/--recording/--spec", field="from_csv"
+            )
         outcome = calibrate_csv(
             from_csv,
             out_dir,
             min_thrust_n=1.5 if min_thrust_n is None else min_thrust_n,
             settle_s=settle_s,
             activate=True if activate is None else activate,
+            drop_outliers=drop_outliers,
         )
         _present(outcome, as_json, str(from_csv))
+        _refuse_rejected(outcome)
         return
     connection = _connection(connect, backend, recording)
-    spec = load_sweep_spec(spec_path)
+    cs = accept(connection, READ_SCHEMES)
+    spec = _sweep_spec(spec_path, cs.target if cs.scheme == "replay" else None)
     if min_thrust_n is not None:
         spec = dataclasses.replace(spec, min_thrust_n=min_thrust_n)
-    scheme = parse(connection, allowed=("serial", "sim", "replay")).scheme
+    prepare_output(out_dir)  # before the stand: a run must never end with nowhere to write
     with open_stand(
         connection, limits=spec.limits, slew_us_per_s=spec.slew_us_per_s, watchdog_s=spec.watchdog_s
     ) as stand:
@@ -161,8 +194,9 @@ def calibrate(
                 spec,
                 out_dir,
                 source_path=connection,
-                activate=(scheme == "serial") if activate is None else activate,
+                activate=(cs.scheme == "serial") if activate is None else activate,
                 progress=lambda f, text: bar.update(task, completed=f, step=text),
+                drop_outliers=drop_outliers,
             )
     _present(outcome, as_json, connection)
     if outcome.divergence_report:
@@ -176,10 +210,44 @@ def calibrate(
         what = f"by a safety trip ({stop.limit}): {stop}" if isinstance(stop, SafetyTrip) else f"by {stop}"
         typer.echo(f"error: sweep stopped {what}; throttle cut, e-stop latched; {kept}", err=True)
         raise SystemExit(EXIT_STOPPED)  # not typer.Exit: bench.cli runs click with standalone_mode=False
+    _refuse_rejected(outcome)
+
+
+def _sweep_spec(spec_path: Path | None, replayed: str | None) -> SweepSpec:
+    """The sweep to run: ``--spec``, else the default; a replay checks it against the recording's own.
+
+    A replay needs the spec it was recorded with (its commands are compared with the recorded
+    ones), so without ``--spec`` it takes the recording's, and a ``--spec`` that differs is
+    refused up front rather than reported as a dump of diverging commands.
+    """
+    recorded = recorded_sweep_spec(replayed) if replayed is not None else None
+    if spec_path is None:
+        return recorded if recorded is not None else load_sweep_spec(DEFAULT_SPEC)
+    spec = load_sweep_spec(spec_path)
+    if recorded is not None:
+        differ = spec_differences(spec, recorded)
+        if differ:
+            shown = ", ".join(differ[:6]) + (" ..." if len(differ) > 6 else "")
+            raise SpecError(
+                f"--spec {spec_path} differs from the sweep spec recorded in {replayed} "
+                f"({spec.name!r} vs {recorded.name!r}: {shown}); leave out --spec to replay with the recorded one",
+                field="spec",
+            )
+    return spec
+
+
+def _refuse_rejected(outcome: CalibrationOutcome) -> None:
+    """Exit status 2 naming the failed gates, when the quality gates rejected the fit."""
+    if outcome.rejected:
+        raise CalibrationError(
+            f"fit rejected, not made current: {'; '.join(outcome.rejected_because)}; "
+            f"kept as the rejected record {outcome.record_path}",
+            field="fit",
+        )
 
 
 @stand_app.command("identify")
-def identify(connect: str = Connect) -> None:
+def identify(connect: str = ReadConnect) -> None:
     """Ask the stand who it is (vendor, model, serial, firmware, protocol)."""
     with open_stand(connect) as stand:
         info = stand.info
@@ -187,8 +255,9 @@ def identify(connect: str = Connect) -> None:
 
 
 @stand_app.command("tare")
-def tare(connect: str = Connect) -> None:
+def tare(connect: str = DriveConnect) -> None:
     """Zero the load cells (the motor must be stopped)."""
+    accept(connect, DRIVE_SCHEMES)  # a recording's samples are tared already; there is nothing to zero
     with open_stand(connect) as stand:
         result = stand.tare()
         typer.echo(
@@ -197,26 +266,30 @@ def tare(connect: str = Connect) -> None:
 
 
 @stand_app.command("estop")
-def estop(
-    connect: str = typer.Option(
-        ..., "--connect", "-c", envvar="BENCH_STAND", help="serial:///dev/ttyACM0 (the stand to stop)"
-    ),
-) -> None:
-    """Throttle to minimum and latch the stand's e-stop, straight onto the port (no handshake)."""
-    cs = parse(connect, allowed=("serial",))
-    send_estop(cs.target, cs.int_option("baud", DEFAULT_BAUD))
-    typer.echo(f"e-stop sent to {cs.target}")
+def estop(connect: str = connect_option(EXAMPLES, ("serial",), None, envvar="BENCH_STAND")) -> None:
+    """Throttle to minimum and latch the stand's e-stop, straight onto the port (no handshake).
+
+    Exit status 2 when the stand does not confirm (OK,ESTOP) within half a second.
+    """
+    cs = accept(connect, ("serial",))
+    if not send_estop(cs.target, cs.baud(DEFAULT_BAUD)):
+        raise DeviceError(
+            f"e-stop sent to {cs.target}, not confirmed: no OK,ESTOP within {ESTOP_CONFIRM_S:g} s "
+            "(is the stand on this port, powered, at this baud?); cut its power if in doubt",
+            field="connect",
+        )
+    typer.echo(f"e-stop sent to {cs.target}, confirmed by the stand")
 
 
 @stand_app.command("monitor")
 def monitor(
-    connect: str = Connect,
+    connect: str = ReadConnect,
     seconds: float = typer.Option(2.0, help="stand time to stream, s"),
     rate_hz: int = typer.Option(100, "--rate", help="stream rate, Hz (1..1000)"),
 ) -> None:
     """Stream with the motor stopped and show the link counters and mean readings."""
-    if not 0 < seconds <= 600:
-        raise UserError(f"--seconds: must be in (0, 600], got {seconds:g}", field="seconds")
+    check_number("--seconds", seconds, gt=0, le=600, unit="s")
+    check_int("--rate", rate_hz, ge=1, le=MAX_STREAM_HZ)
     with open_stand(connect) as stand:
         stand.start_stream(rate_hz)
         first = stand.next_sample()
@@ -239,15 +312,24 @@ def monitor(
 
 @stand_app.command("calibrations")
 def calibrations() -> None:
-    """List the calibration store; * marks the record in use."""
-    current = current_record()
+    """List the calibration store; * marks the record in use, rejected fits say so.
+
+    A damaged record is listed as such and the command exits with status 2 naming it.
+    """
+    records, damaged = scan_store()
+    current: str | None = None
+    damaged_current: CalibrationError | None = None
+    try:
+        found = current_record()
+        current = None if found is None else found[0].name
+    except CalibrationError as exc:
+        damaged_current = exc
     table = Table(title=f"calibrations in {calibration_dir()}")
-    for col in ("", "record", "created", "source", "gamma", "95 % CI", "R^2", "n"):
+    for col in ("", "record", "created", "source", "gamma", "95 % CI", "R^2", "n", "status"):
         table.add_column(col)
-    for path, rec in list_records():
-        mark = "*" if current is not None and current[0].name == path.name else ""
+    for path, rec in records:
         table.add_row(
-            mark,
+            "*" if path.name == current else "",
             path.stem,
             rec.created_utc,
             rec.source,
@@ -255,8 +337,16 @@ def calibrations() -> None:
             f"{rec.gamma_ci95[0]:.4f} .. {rec.gamma_ci95[1]:.4f}",
             f"{rec.r2:.5f}",
             str(rec.n_points),
+            "accepted" if rec.accepted else "[red]rejected[/red]",
         )
+    for path, _exc in damaged:
+        table.add_row("", path.stem, "", "", "", "", "", "", "[red]damaged[/red]")
     Console().print(table)
+    if damaged:
+        names = ", ".join(p.name for p, _ in damaged)
+        raise CalibrationError(f"{len(damaged)} damaged record(s) in the store: {names} ({damaged[0][1]})")
+    if damaged_current is not None:
+        raise damaged_current
 
 
 @stand_app.command("use")

@@ -21,10 +21,12 @@ from __future__ import annotations
 
 import re
 import socket
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from typing import TypeVar
 from urllib.parse import parse_qsl, urlsplit
 
+from bench.checks import check_int, check_number, short
 from bench.errors import BadConnectionString
 
 SCHEMES = ("serial", "sim", "replay", "udpin", "udpout", "tcp")
@@ -33,6 +35,9 @@ NETWORK_SCHEMES = ("udpin", "udpout", "tcp")
 #: schemes a live MAVLink link takes (MAVSDK's and pymavlink's spellings derive from them)
 MAVLINK_SCHEMES = (*NETWORK_SCHEMES, "serial")
 DEFAULT_SERIAL_BAUD = 57600
+#: the fastest serial line any of the bench's devices speaks is 4.5 Mbaud (the XM430's); 20 allows USB-serial chips
+MAX_BAUD = 20_000_000
+_N = TypeVar("_N", int, float)
 _SINGLE_COLON = re.compile(r"^(serial|sim|replay|udpin|udpout|tcp):(?!//)", re.IGNORECASE)
 
 
@@ -45,26 +50,53 @@ class ConnectionString:
     options: dict[str, str] = field(default_factory=dict)
     raw: str = ""
 
+    @property
+    def shown(self) -> str:
+        """The string as written, cut short enough for a one-line message."""
+        return short_text(self.raw)
+
     def option(self, name: str, default: str | None = None) -> str | None:
         return self.options.get(name, default)
 
-    def int_option(self, name: str, default: int) -> int:
+    def int_option(self, name: str, default: int, *, ge: int | None = None, le: int | None = None) -> int:
+        """The option ``name`` as an integer within ``[ge, le]`` (``default`` when absent)."""
         value = self.options.get(name)
         if value is None:
             return default
         try:
-            return int(value)
+            number = int(value)
         except ValueError:
-            raise BadConnectionString(f"{self.raw}: option {name}={value!r} is not an integer", field=name) from None
+            raise BadConnectionString(
+                f"{self.shown}: option {name}={short(value)} is not an integer", field=name
+            ) from None
+        return self._checked(check_int, name, number, ge=ge, le=le)
 
-    def float_option(self, name: str, default: float) -> float:
+    def float_option(
+        self,
+        name: str,
+        default: float,
+        *,
+        gt: float | None = None,
+        ge: float | None = None,
+        le: float | None = None,
+    ) -> float:
+        """The option ``name`` as a finite number within the bounds (``default`` when absent)."""
         value = self.options.get(name)
         if value is None:
             return default
         try:
-            return float(value)
+            number = float(value)
         except ValueError:
-            raise BadConnectionString(f"{self.raw}: option {name}={value!r} is not a number", field=name) from None
+            raise BadConnectionString(
+                f"{self.shown}: option {name}={short(value)} is not a number", field=name
+            ) from None
+        return self._checked(check_number, name, number, gt=gt, ge=ge, le=le)
+
+    def _checked(self, check: Callable[..., _N], name: str, value: float, **bounds: float | None) -> _N:
+        try:
+            return check(name, value, error=BadConnectionString, **bounds)
+        except BadConnectionString as exc:
+            raise BadConnectionString(f"{self.shown}: option {exc}", field=name) from None
 
     def check_options(self, allowed: Iterable[str]) -> None:
         """Refuse options this device does not take, naming the ones it does."""
@@ -72,7 +104,7 @@ class ConnectionString:
         unknown = sorted(set(self.options) - set(known))
         if unknown:
             raise BadConnectionString(
-                f"{self.raw}: unknown option {', '.join(unknown)} for {self.scheme}://; "
+                f"{self.shown}: unknown option {short_text(', '.join(unknown), 60)} for {self.scheme}://; "
                 f"expected {', '.join(known) or 'none'}",
                 field="connect",
             )
@@ -81,17 +113,16 @@ class ConnectionString:
         """(host, port) of a network connection string (BadConnectionString if malformed)."""
         host, _, port = self.target.rpartition(":")
         if self.scheme not in NETWORK_SCHEMES or not host or not port.isdigit():
-            raise BadConnectionString(f"{self.raw}: expected {self.scheme}://HOST:PORT", field="connect")
+            raise BadConnectionString(f"{self.shown}: expected {self.scheme}://HOST:PORT", field="connect")
         if not 0 < int(port) < 65536:
-            raise BadConnectionString(f"{self.raw}: port {int(port)} is out of range 1..65535", field="connect")
+            raise BadConnectionString(
+                f"{self.shown}: port {short(int(port))} is out of range 1..65535", field="connect"
+            )
         return host, int(port)
 
-    def baud(self) -> int:
-        """The ``baud`` option of a serial port (default 57600), checked positive."""
-        baud = self.int_option("baud", DEFAULT_SERIAL_BAUD)
-        if baud <= 0:
-            raise BadConnectionString(f"{self.raw}: baud={baud} must be > 0", field="baud")
-        return baud
+    def baud(self, default: int = DEFAULT_SERIAL_BAUD) -> int:
+        """The ``baud`` option of a serial port (``default`` when absent), 1..20 Mbaud."""
+        return self.int_option("baud", default, ge=1, le=MAX_BAUD)
 
     def mavsdk_address(self) -> str:
         """This link in MAVSDK's spelling (``udpin://H:P``, ``tcpout://H:P``, ``serial:///dev/X:BAUD``)."""
@@ -117,7 +148,7 @@ def parse(text: str, *, allowed: tuple[str, ...] = SCHEMES) -> ConnectionString:
     if single:
         scheme = single.group(1).lower()
         raise BadConnectionString(
-            f"{text}: write {scheme}://{text[single.end() :]} (connection strings always use scheme://)",
+            f"{short_text(text)}: write {scheme}://{text[single.end() :]} (connection strings always use scheme://)",
             field="connect",
         )
     if "://" not in text:
@@ -126,21 +157,31 @@ def parse(text: str, *, allowed: tuple[str, ...] = SCHEMES) -> ConnectionString:
     parts = urlsplit(text)
     scheme = parts.scheme.lower()
     if scheme not in allowed:
+        expected = ", ".join(s + "://" for s in allowed)
         raise BadConnectionString(
-            f"{text}: unknown scheme {scheme!r}; expected one of {', '.join(s + '://' for s in allowed)}",
+            f"{short_text(text)}: {scheme}:// is not accepted here; expected {expected}"
+            if scheme in SCHEMES
+            else f"{short_text(text)}: unknown scheme {short(scheme)}; expected one of {expected}",
             field="connect",
         )
     target = (parts.netloc + parts.path) if scheme in ("serial", "replay") else (parts.netloc or parts.path)
     try:
         options = dict(parse_qsl(parts.query, keep_blank_values=True, strict_parsing=bool(parts.query)))
     except ValueError:
-        raise BadConnectionString(f"{text}: malformed options {parts.query!r}", field="connect") from None
+        raise BadConnectionString(
+            f"{short_text(text)}: malformed options {short(parts.query)}", field="connect"
+        ) from None
     if scheme in ("serial", "replay") and not target:
-        raise BadConnectionString(f"{text}: {scheme}:// needs a path", field="connect")
+        raise BadConnectionString(f"{short_text(text)}: {scheme}:// needs a path", field="connect")
     cs = ConnectionString(scheme=scheme, target=target, options=options, raw=text)
     if scheme in NETWORK_SCHEMES:
         cs.host_port()  # validated now, so every user of a network link gets the same error
     return cs
+
+
+def short_text(text: str, limit: int = 120) -> str:
+    """A connection string cut to ``limit`` characters for a one-line message."""
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def free_udp_port(host: str = "127.0.0.1") -> int:

@@ -29,7 +29,13 @@ class PtyLink:
             elif self.link_path.exists():
                 self._close_fds()
                 raise DeviceError(f"{self.link_path} exists and is not a symlink; not replacing it", field="link")
-            self.link_path.symlink_to(self.port_path)
+            try:
+                self.link_path.symlink_to(self.port_path)
+            except OSError as exc:
+                self._close_fds()
+                raise DeviceError(
+                    f"{self.link_path}: cannot make the link to the pty ({exc.strerror or exc})", field="link"
+                ) from None
 
     def close(self) -> None:
         """Close both ends and remove the symlink if it still points at this pty; idempotent."""

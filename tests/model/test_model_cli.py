@@ -27,7 +27,8 @@ def _json(args: list[str]) -> dict:
 def test_json_has_exactly_the_documented_keys():
     doc = _json(["--payload-mass", "1.0", "--payload-at", "0.15", "0.0"])
     assert set(doc) == FIGURE_KEYS | {"solve_time_s", "method", "equal_thrust_reachable", "x_config"}
-    assert set(doc["x_config"]) == FIGURE_KEYS
+    assert set(doc["x_config"]) == FIGURE_KEYS | {"feasible", "infeasible"}
+    assert doc["x_config"]["feasible"] is True and doc["x_config"]["infeasible"] is None
     assert doc["method"] == "exact" and doc["equal_thrust_reachable"] is True
     assert doc["x_config"]["theta_deg"] == [45.0] * 4
     assert doc["efficiency_rel"] == pytest.approx(1.0)

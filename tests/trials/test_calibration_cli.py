@@ -101,7 +101,7 @@ def test_human_output_and_stand_helpers(tmp_path: Path) -> None:
         (["calibrate", "-c", "sim://?warp=9", "--spec", QUICK], BadConnectionString, "unknown option"),
         (["calibrate", "--min-thrust", "-1"], UserError, "--min-thrust"),
         (["stand", "use", "nothing-like-it"], CalibrationError, "cannot read"),
-        (["stand", "estop", "-c", "sim://"], BadConnectionString, "unknown scheme"),
+        (["stand", "estop", "-c", "sim://"], BadConnectionString, "sim:// is not accepted here"),
     ],
 )
 def test_user_errors(args: list[str], error: type[Exception], needle: str) -> None:

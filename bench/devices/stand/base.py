@@ -11,10 +11,12 @@ stand may run faster than real time and a replay gives the same result as the li
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 from types import TracebackType
 from typing import Protocol, runtime_checkable
+
+from bench.checks import check_number
+from bench.errors import SpecError
 
 #: ESC signal bounds, microseconds (1000 = motor stopped)
 THROTTLE_MIN_US = 1000
@@ -71,12 +73,38 @@ class TareResult:
     torque_offset_n_m: float
 
 
+#: The hard range of every safety limit: a sweep spec (or any caller) may tighten a limit inside
+#: it, never set it past the ceiling, so a typo (450 for 45) cannot silently disable a trip.
+#: Each ceiling is the lower of the stand's and the motor's rating (docs/stand-protocol.md,
+#: "Safety limits"), for the stand's 6S supply and the vehicle's T-Motor F90 1500KV on a 7-inch prop:
+#:
+#: * current_a_max <= 55 A: the stand's current sensor and the motor's peak (burst) current;
+#: * voltage_v_max <= 27.0 V: 6S at 4.5 V a cell, above any LiPo/LiHV charge voltage (25.2/26.1 V);
+#: * voltage_v_min >= 15.0 V: 6S at 2.5 V a cell, where a LiPo is damaged; a lower floor is no trip;
+#: * thrust_n_max <= 30 N: 1.5 times the rotor's 20 N static thrust (the load cell reads 49 N);
+#: * rpm_max <= 40500 rpm: the motor's no-load speed at the voltage ceiling, 1500 rpm/V x 27 V;
+#: * motor_temp_c_max <= 120 deg C: the motor's magnets (N52H) lose strength for good above it;
+#: * throttle_us_max in (1000, 2000] us: the ESC signal's range.
+#:
+#: (lower bound, upper bound, inclusive lower) per field; units in the names.
+LIMIT_RANGES: dict[str, tuple[float, float, bool]] = {
+    "current_a_max": (0.0, 55.0, False),
+    "voltage_v_min": (15.0, 27.0, True),
+    "voltage_v_max": (15.0, 27.0, False),
+    "thrust_n_max": (0.0, 30.0, False),
+    "rpm_max": (0.0, 40500.0, False),
+    "motor_temp_c_max": (0.0, 120.0, False),
+    "throttle_us_max": (THROTTLE_MIN_US, THROTTLE_MAX_US, False),
+}
+
+
 @dataclass(frozen=True)
 class SafetyLimits:
     """Bounds checked on every sample, on the host and (widened by a margin) on the stand.
 
     A sample beyond any of them cuts the throttle to the minimum at once and raises
-    :class:`bench.errors.SafetyTrip` naming the field (``current_a_max`` ...).
+    :class:`bench.errors.SafetyTrip` naming the field (``current_a_max`` ...). Each field must lie
+    in its hard range of :data:`LIMIT_RANGES` (``SpecError`` naming ``limits.<field>`` if not).
     """
 
     current_a_max: float = 45.0
@@ -90,13 +118,14 @@ class SafetyLimits:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            value = getattr(self, f.name)
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-                raise ValueError(f"limits.{f.name}: must be a finite number, got {value!r}")
+            lo, hi, inclusive = LIMIT_RANGES[f.name]
+            name, value = f"limits.{f.name}", getattr(self, f.name)
+            if inclusive:
+                check_number(name, value, ge=lo, le=hi, error=SpecError)
+            else:
+                check_number(name, value, gt=lo, le=hi, error=SpecError)
         if not self.voltage_v_min < self.voltage_v_max:
-            raise ValueError("limits.voltage_v_min: must be below limits.voltage_v_max")
-        if not THROTTLE_MIN_US < self.throttle_us_max <= THROTTLE_MAX_US:
-            raise ValueError(f"limits.throttle_us_max: must be in ({THROTTLE_MIN_US}, {THROTTLE_MAX_US}]")
+            raise SpecError("limits.voltage_v_min: must be below limits.voltage_v_max", field="limits.voltage_v_min")
 
     def violation(self, s: Sample) -> tuple[str, float, float] | None:
         """``(limit name, value, bound)`` of the first limit ``s`` breaks, else None."""

@@ -523,15 +523,33 @@ class SerialStand:
             self._cond.notify_all()
 
 
-def send_estop(port: str, baud: int = DEFAULT_BAUD) -> None:
-    """Write ``THR,1000`` and ``ESTOP`` straight to a stand's port, with no handshake at all.
+#: how long `bench stand estop` listens for the stand's OK,ESTOP, s
+ESTOP_CONFIRM_S = 0.5
+
+
+def send_estop(port: str, baud: int = DEFAULT_BAUD, confirm_s: float = ESTOP_CONFIRM_S) -> bool:
+    """Write ``THR,1000`` and ``ESTOP`` straight to a stand's port, with no handshake at all, and
+    listen ``confirm_s`` for the stand's ``OK,ESTOP``: True if it came.
 
     For ``bench stand estop``: works even when another program's driver hung or the stand's
-    replies are garbled. ``DeviceError`` only if the port cannot be opened or written.
+    replies are garbled (anything but the confirmation is skipped). ``DeviceError`` only if the
+    port cannot be opened or written.
     """
     try:
-        with serial.Serial(port, baud, timeout=0.1, write_timeout=0.5) as ser:
+        with serial.Serial(port, baud, timeout=0.05, write_timeout=0.5) as ser:
             ser.write(p.encode_command("THR", THROTTLE_MIN_US) + p.encode_command("ESTOP"))
             ser.flush()
+            deadline = time.monotonic() + confirm_s
+            pending = b""
+            while time.monotonic() < deadline:
+                pending += ser.read(max(1, ser.in_waiting))
+                *lines, pending = pending.split(b"\n")
+                for line in lines:
+                    with contextlib.suppress(p.LineError):
+                        reply = p.parse_line(line)
+                        if isinstance(reply, p.Reply) and reply.ok and reply.command == "ESTOP":
+                            return True
+                pending = pending[-p.MAX_LINE_BYTES :]
     except (serial.SerialException, OSError, ValueError) as exc:
         raise DeviceError(f"cannot e-stop the stand on {port}: {exc}", field="connect") from None
+    return False

@@ -20,6 +20,8 @@ The MAVLink 2 dialect is handed to pymavlink per connection; the process environ
 
 from __future__ import annotations
 
+import contextlib
+import io
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -81,13 +83,16 @@ class ParamClient:
         """Open the link and wait (at most ``timeout_s``) for an autopilot's heartbeat."""
         device, baud = mavutil_device(connection)
         try:
-            conn = mavutil.mavlink_connection(
-                device,
-                baud=baud,
-                source_system=SOURCE_SYSTEM,
-                source_component=SOURCE_COMPONENT,
-                autoreconnect=False,
-            )
+            # pymavlink prints "... sleeping" on stdout between its TCP connection attempts: the
+            # one line the user sees is ours, below
+            with contextlib.redirect_stdout(io.StringIO()):
+                conn = mavutil.mavlink_connection(
+                    device,
+                    baud=baud,
+                    source_system=SOURCE_SYSTEM,
+                    source_component=SOURCE_COMPONENT,
+                    autoreconnect=False,
+                )
         except (OSError, ValueError) as exc:
             raise DeviceError(f"{connection}: cannot open the link ({exc})") from None
         # MAVLink 2 with the bench's dialect, given to this connection only: mavutil would pick its

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from bench.checks import short
 from bench.errors import InvalidMorphology, InvalidPayload
 from bench.model.geometry import FloatArray, neighbour_spacing_m, rotor_positions_body_m
 from bench.model.metrics import MorphologyFigures, evaluate
@@ -58,17 +59,74 @@ class MorphologyResult:
         return out
 
 
+#: a hover thrust this far (relative to the rotor's maximum) outside [0, max] still counts as in:
+#: the solvers meet their constraints to 1e-11 of the weight (local.LocalSettings.feas_tol)
+THRUST_TOL_REL = 1e-9
+
+
+@dataclass(frozen=True)
+class ThrustViolation:
+    """The rotors whose hover thrust leaves [0, max]: a morphology that cannot fly this payload."""
+
+    rotors: tuple[int, ...]  # 1..4
+    thrust_n: tuple[float, ...]  # theirs, in the same order
+    max_thrust_n: float
+
+    def __str__(self) -> str:
+        need = ", ".join(f"{f:.3g}" for f in self.thrust_n)
+        which = "rotor" if len(self.rotors) == 1 else "rotors"
+        return (
+            f"{which} {', '.join(map(str, self.rotors))} would need {need} N to hover with this payload "
+            f"(allowed 0..{self.max_thrust_n:g} N)"
+        )
+
+    def brief(self) -> str:
+        """A table cell: ``rotors 2, 3 < 0 N`` / ``rotor 1 > 20 N``."""
+        low = [r for r, f in zip(self.rotors, self.thrust_n, strict=True) if f < 0.0]
+        high = [r for r, f in zip(self.rotors, self.thrust_n, strict=True) if f >= 0.0]
+        parts = [f"rotor{'s' if len(low) > 1 else ''} {', '.join(map(str, low))} < 0 N"] if low else []
+        if high:
+            parts.append(f"rotor{'s' if len(high) > 1 else ''} {', '.join(map(str, high))} > {self.max_thrust_n:g} N")
+        return "; ".join(parts)
+
+
+def thrust_violation(thrust_n: npt.ArrayLike, max_thrust_n: float) -> ThrustViolation | None:
+    """The rotors of one morphology's hover thrusts (4,) outside [0, max_thrust_n], or None if all fly.
+
+    The one feasibility test every method's answer and every report goes through.
+    """
+    f = np.asarray(thrust_n, dtype=float)
+    tol = THRUST_TOL_REL * max_thrust_n
+    bad = [i for i in range(f.size) if not -tol <= f[i] <= max_thrust_n + tol]  # NaN too
+    if not bad:
+        return None
+    return ThrustViolation(tuple(i + 1 for i in bad), tuple(float(f[i]) for i in bad), float(max_thrust_n))
+
+
+#: the largest payload mass and distance from the body centre the model takes: far past what any
+#: morphology carries (6.15 kg at the centre, 0.45 m out for 1.5 kg), so a number beyond is a typo,
+#: refused before it overflows the figures
+MAX_PAYLOAD_KG = 100.0
+MAX_PAYLOAD_OFFSET_M = 10.0
+
+
 def validate_payload(payload: Payload) -> Payload:
-    """A payload with finite, non-negative mass and a finite position (else InvalidPayload)."""
+    """A payload with a finite mass in [0, 100] kg and a position within 10 m (else InvalidPayload)."""
     m = payload.mass_kg
     if not isinstance(m, (int, float, np.floating)) or not math.isfinite(m):
-        raise InvalidPayload(f"payload mass must be a finite number of kg, got {m!r}", field="payload_mass_kg")
-    if m < 0:
-        raise InvalidPayload(f"payload mass must be >= 0 kg, got {m:g}", field="payload_mass_kg")
+        raise InvalidPayload(f"payload mass must be a finite number of kg, got {short(m)}", field="payload_mass_kg")
+    if not 0 <= m <= MAX_PAYLOAD_KG:
+        raise InvalidPayload(f"payload mass must be in 0..{MAX_PAYLOAD_KG:g} kg, got {m:.6g}", field="payload_mass_kg")
     pos = tuple(payload.pos_body_m)
     if len(pos) != 2 or not all(isinstance(v, (int, float, np.floating)) and math.isfinite(v) for v in pos):
         raise InvalidPayload(
-            f"payload position must be two finite numbers (x, y) in m, got {pos!r}", field="payload_pos_body_m"
+            f"payload position must be two finite numbers (x, y) in m, got {short(pos)}", field="payload_pos_body_m"
+        )
+    if max(abs(pos[0]), abs(pos[1])) > MAX_PAYLOAD_OFFSET_M:
+        raise InvalidPayload(
+            f"payload position ({pos[0]:.6g}, {pos[1]:.6g}) m is more than {MAX_PAYLOAD_OFFSET_M:g} m "
+            "from the body centre",
+            field="payload_pos_body_m",
         )
     return Payload(float(m), (float(pos[0]), float(pos[1])))
 

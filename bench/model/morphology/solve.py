@@ -7,10 +7,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from bench.errors import InfeasiblePayload, UserError
-from bench.model.metrics import evaluate
+from bench.errors import InfeasiblePayload, InfeasibleResult, UserError
 from bench.model.morphology import exact, paper
-from bench.model.morphology.result import MorphologyResult, validate_payload, validate_theta
+from bench.model.morphology.result import MorphologyResult, thrust_violation, validate_payload, validate_theta
 from bench.model.vehicle import Payload, VehicleSpec
 
 METHODS = ("exact", "paper")
@@ -30,9 +29,16 @@ def optimal_morphology(
     fields as options); ``"paper"`` is eq (10) as printed (``paper.PaperSettings`` fields:
     beta1, beta2, max_iter, tol_deg, ...). ``warm_start`` (rad, exact only): previous answers,
     (4,) or (K, 4), to continue first. Raises InvalidPayload, InvalidMorphology (a bad warm
-    start) or InfeasiblePayload.
+    start), InfeasiblePayload (no morphology carries it) or InfeasibleResult (the method's answer
+    cannot fly although another morphology could).
     """
     payload = validate_payload(payload)
+    return _flies(_solve(spec, payload, method, warm_start, options))
+
+
+def _solve(
+    spec: VehicleSpec, payload: Payload, method: str, warm_start: npt.ArrayLike | None, options: dict[str, Any]
+) -> MorphologyResult:
     if method == "exact":
         warm = None if warm_start is None else validate_theta(spec, warm_start, check_spacing=False)
         out = exact.solve(spec, payload, warm, exact.ExactSettings(**options))
@@ -58,6 +64,26 @@ def optimal_morphology(
     raise UserError(f"unknown morphology method {method!r}: choose one of {', '.join(METHODS)}")
 
 
+def _flies(result: MorphologyResult) -> MorphologyResult:
+    """``result`` if every hover thrust at it lies in [0, max_thrust]; otherwise no result at all.
+
+    Every method's answer passes here. One that needs a negative or over-limit thrust is
+    refused: InfeasiblePayload when no morphology carries the payload (the exact solver decides),
+    else InfeasibleResult (the method fell short of a feasible answer that exists).
+    """
+    violation = thrust_violation(result.figures.thrust_n, result.spec.rotor.max_thrust_n)
+    if violation is None:
+        return result
+    where = f"at theta = {np.round(result.theta_deg, 2).tolist()} deg {violation}"
+    if result.method == "given":
+        raise InfeasiblePayload(where)
+    if result.method != "exact":
+        exact.solve(result.spec, result.payload)  # InfeasiblePayload if no morphology carries it
+    raise InfeasibleResult(
+        f"the {result.method} method's answer cannot fly: {where}; a feasible morphology exists (--method exact)"
+    )
+
+
 def evaluate_morphology(spec: VehicleSpec, theta_rad: npt.ArrayLike, payload: Payload) -> MorphologyResult:
     """Figures of a given morphology (InvalidMorphology outside the travel or the spacing;
     InfeasiblePayload when a hover thrust at it leaves [0, max_thrust])."""
@@ -65,12 +91,4 @@ def evaluate_morphology(spec: VehicleSpec, theta_rad: npt.ArrayLike, payload: Pa
     theta = validate_theta(spec, theta_rad)
     if theta.shape != (4,):
         raise UserError(f"evaluate one morphology (four angles) at a time, got shape {theta.shape}")
-    f = evaluate(spec, theta, payload).thrust_n
-    fmax = spec.rotor.max_thrust_n
-    if np.any(f < 0.0) or np.any(f > fmax):
-        i = int(np.argmax(np.maximum(-f, f - fmax)))
-        raise InfeasiblePayload(
-            f"at theta = {np.round(np.degrees(theta), 2).tolist()} deg rotor {i + 1} would need "
-            f"{f[i]:.2f} N to hover with this payload (allowed 0..{fmax:g} N)"
-        )
-    return MorphologyResult(spec, payload, theta, "given", 0, True)
+    return _flies(MorphologyResult(spec, payload, theta, "given", 0, True))

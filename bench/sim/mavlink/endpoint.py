@@ -13,6 +13,7 @@ are counted in :attr:`EndpointStats.bad_frames` and dropped, never raised.
 
 from __future__ import annotations
 
+import errno
 import socket
 from dataclasses import dataclass
 from typing import Literal
@@ -79,16 +80,15 @@ class UdpEndpoint:
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             if address.mode == "udpin":
-                self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                # no SO_REUSEADDR: with it a second sim binds the same UDP port and the two split the traffic
                 self._sock.bind((address.host, address.port))
             else:
                 self._sock.bind(("0.0.0.0", 0))
                 self.peer = (socket.gethostbyname(address.host), address.port)
         except OSError as exc:
             self._sock.close()
-            raise BadConnectionString(
-                f"{address}: cannot open UDP socket ({exc.strerror or exc})", field="mavlink"
-            ) from None
+            why = "port in use; another bench sim?" if exc.errno == errno.EADDRINUSE else exc.strerror or str(exc)
+            raise BadConnectionString(f"{address}: cannot open UDP socket ({why})", field="mavlink") from None
         self._sock.setblocking(False)
 
     def fileno(self) -> int:

@@ -112,7 +112,7 @@ def _exponent_fit(f: np.ndarray, p: np.ndarray, gamma: float) -> ExponentFit | N
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optimize.OptimizeWarning)
             popt, pcov = optimize.curve_fit(lambda x, a, b: a * np.power(x, b), f, p, p0=(gamma, 1.5), maxfev=10_000)
-    except (RuntimeError, ValueError):
+    except (RuntimeError, ValueError, np.linalg.LinAlgError):
         return None
     a, b = (float(v) for v in popt)
     se = np.sqrt(np.diag(pcov)) if np.all(np.isfinite(pcov)) else np.array([math.nan, math.nan])
@@ -125,18 +125,38 @@ def _exponent_fit(f: np.ndarray, p: np.ndarray, gamma: float) -> ExponentFit | N
 def _offset_fit(f: np.ndarray, p: np.ndarray) -> OffsetFit:
     n = f.size
     x = np.column_stack([np.ones(n), np.power(f, 1.5)])
-    coef, *_ = np.linalg.lstsq(x, p, rcond=None)
-    residuals = p - x @ coef
-    dof = n - 2
-    s2 = float(np.sum(residuals**2)) / dof if dof > 0 else math.nan
-    cov = s2 * np.linalg.inv(x.T @ x)
-    return OffsetFit(float(coef[0]), float(coef[1]), math.sqrt(cov[0, 0]), math.sqrt(cov[1, 1]), _r2(p, residuals))
+    try:
+        coef, *_ = np.linalg.lstsq(x, p, rcond=None)
+        residuals = p - x @ coef
+        dof = n - 2
+        s2 = float(np.sum(residuals**2)) / dof if dof > 0 else math.nan
+        cov = s2 * np.linalg.inv(x.T @ x)
+    except np.linalg.LinAlgError:  # a point so far out that the least squares do not converge
+        return OffsetFit(math.nan, math.nan, math.nan, math.nan, math.nan)
+    return OffsetFit(
+        float(coef[0]),
+        float(coef[1]),
+        math.sqrt(max(cov[0, 0], 0.0)),
+        math.sqrt(max(cov[1, 1], 0.0)),
+        _r2(p, residuals),
+    )
 
 
 def fit_power_law(
     thrust_n: np.ndarray | list[float], power_w: np.ndarray | list[float], min_thrust_n: float = 0.0
 ) -> PowerLawFit:
-    """Fit ``P = gamma f^1.5`` (eq 3) and the two checks; ``CalibrationError`` with fewer than 3 points."""
+    """Fit ``P = gamma f^1.5`` (eq 3) and the two checks; ``CalibrationError`` with fewer than 3 points.
+
+    A point so far out that f^1.5 overflows makes the figures NaN, never a warning or an
+    exception: the quality gates (:mod:`bench.trials.calibration.quality`) reject such a fit.
+    """
+    with np.errstate(all="ignore"):
+        return _fit_power_law(thrust_n, power_w, min_thrust_n)
+
+
+def _fit_power_law(
+    thrust_n: np.ndarray | list[float], power_w: np.ndarray | list[float], min_thrust_n: float
+) -> PowerLawFit:
     f_all = np.asarray(thrust_n, dtype=float)
     p_all = np.asarray(power_w, dtype=float)
     if f_all.shape != p_all.shape:
@@ -153,12 +173,15 @@ def fit_power_law(
     if float(np.ptp(f)) <= 1e-6 * float(np.max(f)):
         raise CalibrationError(f"all {n} points sit at the same thrust ({f[0]:.4g} N): nothing to fit")
     x = np.power(f, 1.5)
+    # with f^1.5 overflowing, sxx is inf and gamma NaN (a fit the quality gates reject), and the
+    # comparison fits are skipped: LAPACK would print to the console on an inf
+    usable = bool(np.all(np.isfinite(x)))
     sxx = float(np.sum(x * x))  # = sum(f^3)
     gamma = float(np.sum(p * x)) / sxx  # least squares of eq (3) through the origin
     residuals = p - gamma * x
     ss_res = float(np.sum(residuals**2))
     s2 = ss_res / (n - 1)
-    se = math.sqrt(s2 / sxx)
+    se = math.sqrt(s2 / sxx) if s2 / sxx >= 0 else math.nan
     t = float(stats.t.ppf(0.975, n - 1))
     return PowerLawFit(
         gamma_w_per_n1_5=gamma,
@@ -172,6 +195,6 @@ def fit_power_law(
         thrust_n=tuple(float(v) for v in f),
         power_w=tuple(float(v) for v in p),
         residuals_w=tuple(float(v) for v in residuals),
-        exponent=_exponent_fit(f, p, gamma),
-        offset=_offset_fit(f, p),
+        exponent=_exponent_fit(f, p, gamma) if usable else None,
+        offset=_offset_fit(f, p) if usable else OffsetFit(math.nan, math.nan, math.nan, math.nan, math.nan),
     )

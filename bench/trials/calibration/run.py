@@ -4,27 +4,38 @@
 recorded to ``OUT_DIR/stand_sweep.mcap``; :func:`calibrate_csv` fits an existing stand log. Both
 write ``plateaus.csv`` and ``calibration.png`` to the output folder and a record to the store.
 A run that stopped early (trip, lost link) keeps its recording and plateaus but makes no record.
+Every fit goes through the quality gates (:mod:`bench.trials.calibration.quality`): one that
+fails any is stored as a rejected record, never made current, and ``rejected_because`` says why.
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import datetime as _dt
 import logging
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from bench.devices.stand.base import Stand
 from bench.devices.stand.recording import RecordingStand
 from bench.devices.stand.replay import ReplayStand
+from bench.errors import CalibrationError
 from bench.telemetry.metadata import standard_metadata
 from bench.telemetry.recorder import Recorder
 from bench.trials.calibration.csv_import import CsvImport, import_stand_csv
 from bench.trials.calibration.fit import PowerLawFit, fit_power_law
 from bench.trials.calibration.plateau import Plateau
 from bench.trials.calibration.procedure import ProgressFn, SweepResult, run_sweep
+from bench.trials.calibration.quality import Outlier, QualityGates, find_outliers, judge
 from bench.trials.calibration.spec import SweepSpec
-from bench.trials.calibration.store import CalibrationRecord, calibration_metadata, record_name, save_record
+from bench.trials.calibration.store import (
+    CalibrationRecord,
+    calibration_metadata,
+    check_store,
+    record_name,
+    save_record,
+)
 from bench.vehicles import vehicle_toml_text
 
 log = logging.getLogger(__name__)
@@ -49,6 +60,14 @@ class CalibrationOutcome:
     csv: CsvImport | None = None
     #: replay only: the command check (None when every command matched)
     divergence_report: str | None = None
+    #: the quality gates the fit failed (empty: accepted), and the outliers they found
+    rejected_because: list[str] = field(default_factory=list)
+    outliers: list[Outlier] = field(default_factory=list)
+    outliers_dropped: bool = False
+
+    @property
+    def rejected(self) -> bool:
+        return bool(self.rejected_because)
 
     def summary(self) -> dict[str, object]:
         """The ``--json`` output."""
@@ -68,6 +87,11 @@ class CalibrationOutcome:
             out["link_stats"] = self.sweep.link_stats
         if self.divergence_report is not None:
             out["divergences"] = self.divergence_report
+        if self.fit is not None:
+            out["status"] = "rejected" if self.rejected else "accepted"
+            out["rejected_because"] = list(self.rejected_because)
+            out["outliers"] = [o.describe() for o in self.outliers]
+            out["outliers_dropped"] = self.outliers_dropped
         return out
 
 
@@ -91,18 +115,64 @@ def _now() -> str:
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds").replace("+00:00", "Z")
 
 
+def prepare_output(out_dir: str | Path) -> Path:
+    """The output folder, created; the store checked writable: both before any work is done."""
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise CalibrationError(f"-o {out}: exists and is not a folder", field="out")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CalibrationError(
+            f"-o {out}: cannot create the output folder ({exc.strerror or exc})", field="out"
+        ) from None
+    check_store()
+    return out
+
+
+def _judged_fit(
+    plateaus: list[Plateau], min_thrust_n: float, drop_outliers: bool, outcome: CalibrationOutcome
+) -> PowerLawFit:
+    """Fit the steady plateaus at or above ``min_thrust_n`` and judge the fit (into ``outcome``)."""
+    gates = QualityGates.for_vehicle()
+    steady = [p for p in plateaus if p.steady]
+    in_fit = [p for p in steady if p.thrust_n_mean >= min_thrust_n and p.thrust_n_mean > 0]  # as fit_power_law
+    outcome.outliers = find_outliers(in_fit, gates)
+    outcome.outliers_dropped = drop_outliers and bool(outcome.outliers)
+    if outcome.outliers_dropped:
+        dropped = {id(o.plateau) for o in outcome.outliers}
+        steady = [p for p in steady if id(p) not in dropped]
+    fit = fit_power_law([p.thrust_n_mean for p in steady], [p.electrical_power_w_mean for p in steady], min_thrust_n)
+    outcome.rejected_because = judge(fit, gates, [] if drop_outliers else outcome.outliers)
+    return fit
+
+
+def _with_verdict(record: CalibrationRecord, outcome: CalibrationOutcome) -> CalibrationRecord:
+    """``record`` with the gates' verdict on its fit."""
+    return dataclasses.replace(
+        record,
+        status="rejected" if outcome.rejected else "accepted",
+        rejected_because=tuple(outcome.rejected_because),
+        outliers=tuple(o.describe() for o in outcome.outliers),
+        outliers_dropped=outcome.outliers_dropped,
+    )
+
+
 def _finish(
     outcome: CalibrationOutcome, fit: PowerLawFit, record: CalibrationRecord, activate: bool, title: str
 ) -> CalibrationOutcome:
     outcome.fit = fit
-    outcome.record = record
-    outcome.record_path = save_record(record, activate=activate)
+    outcome.record = record = _with_verdict(record, outcome)
+    outcome.record_path = save_record(record, activate=activate and not outcome.rejected)
     try:  # matplotlib is the optional [plots] extra: a calibration is complete without its figure
         from bench.trials.calibration.plot import plot_calibration
     except ImportError:
         log.warning("no calibration.png: matplotlib is not installed (pip install 'morphing-bench[plots]')")
     else:
-        outcome.plot_path = plot_calibration(fit, outcome.plateaus, outcome.out_dir / "calibration.png", title)
+        outliers = [o.plateau for o in outcome.outliers]
+        outcome.plot_path = plot_calibration(
+            fit, outcome.plateaus, outcome.out_dir / "calibration.png", title, outliers
+        )
     return outcome
 
 
@@ -114,10 +184,10 @@ def calibrate_stand(
     source_path: str = "",
     activate: bool = False,
     progress: ProgressFn | None = None,
+    drop_outliers: bool = False,
 ) -> CalibrationOutcome:
-    """Run ``spec`` on ``stand`` recording to ``out_dir``; fit and store when it completes."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    """Run ``spec`` on ``stand`` recording to ``out_dir``; fit, judge and store when it completes."""
+    out = prepare_output(out_dir)
     # the calibration in use before this sweep, and the vehicle it is for
     metadata, attachments = standard_metadata(vehicle_toml_text(), calibration_metadata(), spec=spec.as_dict())
     if spec.source_text:
@@ -141,7 +211,7 @@ def calibrate_stand(
         outcome.divergence_report = stand.commands.report()
     if not result.complete:
         return outcome
-    fit = fit_power_law(*result.fit_points(), min_thrust_n=spec.min_thrust_n)
+    fit = _judged_fit(result.plateaus, spec.min_thrust_n, drop_outliers, outcome)
     source = "replay" if isinstance(stand, ReplayStand) else "sweep"
     record = CalibrationRecord(
         name=record_name(stand.info.stand_id),
@@ -170,15 +240,15 @@ def calibrate_csv(
     min_thrust_n: float = 1.5,
     settle_s: float = 1.0,
     activate: bool = False,
+    drop_outliers: bool = False,
 ) -> CalibrationOutcome:
-    """Fit an RCbenchmark / Tyto CSV log and store the record."""
+    """Fit an RCbenchmark / Tyto CSV log, judge the fit and store the record."""
     imported = import_stand_csv(csv_path, settle_s=settle_s)
-    out = Path(out_dir)
-    steady = [p for p in imported.plateaus if p.steady]
-    fit = fit_power_law([p.thrust_n_mean for p in steady], [p.electrical_power_w_mean for p in steady], min_thrust_n)
+    out = prepare_output(out_dir)
     outcome = CalibrationOutcome(
         imported.plateaus, out, csv=imported, plateaus_csv=write_plateaus_csv(imported.plateaus, out / "plateaus.csv")
     )
+    fit = _judged_fit(imported.plateaus, min_thrust_n, drop_outliers, outcome)
     record = CalibrationRecord(
         name=record_name(f"csv#{imported.path.stem}"),
         gamma_w_per_n1_5=fit.gamma_w_per_n1_5,

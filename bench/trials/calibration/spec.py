@@ -14,12 +14,13 @@ default). All times are stand time, seconds.
 from __future__ import annotations
 
 import math
+import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 from bench.checks import check_number
-from bench.devices.stand.base import THROTTLE_MAX_US, THROTTLE_MIN_US, SafetyLimits
+from bench.devices.stand.base import THROTTLE_MIN_US, SafetyLimits
 from bench.errors import SpecError
 from bench.tomlspec import read_toml
 
@@ -186,19 +187,8 @@ def _limits(doc: dict[str, Any]) -> tuple[SafetyLimits, float]:
     }
     t = _Table(doc, "limits", names)
     d = SafetyLimits()
-    voltage_v_min = t.num("voltage_v_min", d.voltage_v_min, ge=0)
-    voltage_v_max = t.num("voltage_v_max", d.voltage_v_max, gt=0)
-    if not voltage_v_min < voltage_v_max:
-        raise SpecError("limits.voltage_v_min: must be below limits.voltage_v_max", field="limits.voltage_v_min")
-    limits = SafetyLimits(
-        current_a_max=t.num("current_a_max", d.current_a_max, gt=0),
-        voltage_v_min=voltage_v_min,
-        voltage_v_max=voltage_v_max,
-        thrust_n_max=t.num("thrust_n_max", d.thrust_n_max, gt=0),
-        rpm_max=t.num("rpm_max", d.rpm_max, gt=0),
-        motor_temp_c_max=t.num("motor_temp_c_max", d.motor_temp_c_max, gt=0),
-        throttle_us_max=t.num("throttle_us_max", d.throttle_us_max, gt=THROTTLE_MIN_US, le=THROTTLE_MAX_US),
-    )
+    # each value a finite number here; its hard range (LIMIT_RANGES) is SafetyLimits' own check
+    limits = SafetyLimits(**{f: t.num(f, getattr(d, f)) for f in sorted(names - {"watchdog_s"})})
     return limits, t.num("watchdog_s", 1.0, ge=0.05, le=10.0)
 
 
@@ -311,3 +301,33 @@ def load_sweep_spec(path: str | Path) -> SweepSpec:
         return parse_sweep_spec(doc, text)
     except SpecError as exc:
         raise SpecError(f"{p.name}: {exc}", field=exc.field) from None
+
+
+#: the attachment of a sweep recording that holds the spec it ran (bench.trials.calibration.run)
+SPEC_ATTACHMENT = "sweep.toml"
+
+
+def recorded_sweep_spec(recording_path: str | Path) -> SweepSpec | None:
+    """The sweep spec a stand recording ran (its ``sweep.toml`` attachment), or None if it has none."""
+    from bench.telemetry.reader import open_recording
+
+    attached = open_recording(recording_path).attachments.get(SPEC_ATTACHMENT)
+    if attached is None:
+        return None
+    try:
+        text = attached[1].decode("utf-8")
+        return parse_sweep_spec(tomllib.loads(text), text)
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError, SpecError) as exc:
+        raise SpecError(f"{recording_path}: its {SPEC_ATTACHMENT} does not load ({exc})", field="recording") from None
+
+
+def spec_differences(a: SweepSpec, b: SweepSpec) -> list[str]:
+    """The fields (``as_dict`` names, ``limits.*`` for the limits) in which two specs differ."""
+    da, db = a.as_dict(), b.as_dict()
+    out = []
+    for key in da:
+        if isinstance(da[key], dict) and isinstance(db.get(key), dict):
+            out += [f"{key}.{k}" for k in da[key] if da[key][k] != db[key].get(k)]
+        elif da[key] != db.get(key):
+            out.append(key)
+    return out

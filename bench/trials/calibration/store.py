@@ -19,16 +19,17 @@ import datetime as _dt
 import math
 import os
 import re
-import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import tomli_w
 
-from bench.errors import CalibrationError
+from bench.checks import check_number, short
+from bench.errors import CalibrationError, UserError
 from bench.model.vehicle import VehicleSpec
 from bench.tomlspec import read_toml
+from bench.trials.calibration.quality import plausible_gamma_range
 from bench.vehicles import load_vehicle
 
 CALIBRATION_DIR_ENV = "BENCH_CALIBRATION_DIR"
@@ -55,12 +56,66 @@ class CalibrationRecord:
     fit: dict[str, Any] = field(default_factory=dict)
     points: dict[str, Any] = field(default_factory=dict)
     spec: dict[str, Any] = field(default_factory=dict)
+    #: "accepted", or "rejected" by the quality gates (bench.trials.calibration.quality): never current
+    status: str = "accepted"
+    #: the gates a rejected fit failed
+    rejected_because: tuple[str, ...] = ()
+    #: outliers the gates found, described; ``outliers_dropped``: left out of the fit (--drop-outliers)
+    outliers: tuple[str, ...] = ()
+    outliers_dropped: bool = False
+
+    @property
+    def accepted(self) -> bool:
+        return self.status == "accepted"
 
 
 def calibration_dir() -> Path:
     """The store's folder: ``$BENCH_CALIBRATION_DIR`` or the repository's ``calibrations/rotor``."""
     env = os.environ.get(CALIBRATION_DIR_ENV)
     return Path(env) if env else REPO_CALIBRATION_DIR
+
+
+def _where(folder: Path) -> str:
+    return f"{folder} (${CALIBRATION_DIR_ENV})" if os.environ.get(CALIBRATION_DIR_ENV) else str(folder)
+
+
+def check_store(directory: Path | None = None) -> Path:
+    """The store's folder if a record could be written there, creating nothing; ``CalibrationError``
+    if it is a file, or neither it nor the folder it would be made in is writable.
+
+    ``bench calibrate`` calls it before a sweep, so a run never ends with nowhere to put its record.
+    """
+    folder = directory or calibration_dir()
+    if folder.exists() and not folder.is_dir():
+        raise CalibrationError(f"calibration store {_where(folder)} is not a folder", field="store")
+    existing = next(p for p in (folder, *folder.absolute().parents) if p.exists())
+    if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
+        what = "is not writable" if existing == folder else f"cannot be made: {existing} is not a writable folder"
+        raise CalibrationError(f"calibration store {_where(folder)} {what}", field="store")
+    return folder
+
+
+def writable_store(directory: Path | None = None) -> Path:
+    """The store's folder, created if missing (``CalibrationError`` as :func:`check_store`)."""
+    folder = check_store(directory)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CalibrationError(
+            f"calibration store {_where(folder)}: cannot create it ({exc.strerror or exc})", field="store"
+        ) from None
+    return folder
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``path`` whole or not at all (a temporary file beside it, then a rename)."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise CalibrationError(f"{path}: cannot write ({exc.strerror or exc})") from None
 
 
 def record_name(stand_id: str, when: _dt.datetime | None = None) -> str:
@@ -94,9 +149,9 @@ def _without_none(doc: dict[str, Any]) -> dict[str, Any]:
 
 # --- records -------------------------------------------------------------------------------
 def save_record(record: CalibrationRecord, *, activate: bool = False, directory: Path | None = None) -> Path:
-    """Write ``<name>.toml`` into the store (never overwriting); make it current if ``activate``."""
-    folder = directory or calibration_dir()
-    folder.mkdir(parents=True, exist_ok=True)
+    """Write ``<name>.toml`` into the store (never overwriting); make it current if ``activate``
+    and the record was accepted (a rejected one is kept, never current)."""
+    folder = writable_store(directory)
     path = folder / f"{record.name}.toml"
     k = 1
     while path.exists():
@@ -104,8 +159,11 @@ def save_record(record: CalibrationRecord, *, activate: bool = False, directory:
         path = folder / f"{record.name}-{k}.toml"
     doc = asdict(record)
     doc["name"] = path.stem
-    path.write_text(dump_toml(doc, "rotor calibration record: P = gamma f^1.5 (eq 3), written by `bench calibrate`"))
-    if activate:
+    header = "rotor calibration record: P = gamma f^1.5 (eq 3), written by `bench calibrate`"
+    if not record.accepted:
+        header += "\nREJECTED by the quality gates: never made current (see rejected_because)"
+    write_text_atomic(path, dump_toml(doc, header))
+    if activate and record.accepted:
         set_current(path.name, directory=folder)
     return path
 
@@ -114,11 +172,18 @@ def load_record(path: str | Path) -> CalibrationRecord:
     """Read a record; ``CalibrationError`` naming the file and field when it is unusable."""
     p = Path(path)
     doc, _text = read_toml(p, "calibration record", CalibrationError)
+    status = _status(p, doc.get("status", "accepted"))
     gamma = doc.get("gamma_w_per_n1_5")
-    if isinstance(gamma, bool) or not isinstance(gamma, (int, float)) or not math.isfinite(gamma) or gamma <= 0:
+    if isinstance(gamma, bool) or not isinstance(gamma, (int, float)):
         raise CalibrationError(
-            f"{p.name}: gamma_w_per_n1_5 must be a positive number, got {gamma!r}", field="gamma_w_per_n1_5"
+            f"{p.name}: gamma_w_per_n1_5 must be a number, got {short(gamma)}", field="gamma_w_per_n1_5"
         )
+    if status == "accepted":  # a rejected record keeps whatever its fit gave
+        lo, hi = plausible_gamma_range()
+        try:
+            check_number("gamma_w_per_n1_5", gamma, ge=lo, le=hi, unit="W/N^1.5")
+        except UserError as exc:
+            raise CalibrationError(f"{p.name}: {exc} (the plausible range of a real rotor)", field=exc.field) from None
     ci = doc.get("gamma_ci95", [math.nan, math.nan])
     if not isinstance(ci, list) or len(ci) != 2:
         raise CalibrationError(f"{p.name}: gamma_ci95 must be [lo, hi]", field="gamma_ci95")
@@ -139,18 +204,47 @@ def load_record(path: str | Path) -> CalibrationRecord:
             fit=dict(doc.get("fit", {})),
             points=dict(doc.get("points", {})),
             spec=dict(doc.get("spec", {})),
+            status=status,
+            rejected_because=tuple(str(v) for v in doc.get("rejected_because", ())),
+            outliers=tuple(str(v) for v in doc.get("outliers", ())),
+            outliers_dropped=bool(doc.get("outliers_dropped", False)),
         )
     except (TypeError, ValueError) as exc:
         raise CalibrationError(f"{p.name}: malformed record ({exc})") from None
 
 
+def _status(p: Path, value: object) -> str:
+    if value not in ("accepted", "rejected"):
+        raise CalibrationError(f"{p.name}: status must be accepted or rejected, got {value!r}", field="status")
+    return str(value)
+
+
 def list_records(directory: Path | None = None) -> list[tuple[Path, CalibrationRecord]]:
-    """Every record in the store, oldest first (``current.toml`` is not a record)."""
+    """Every record in the store, oldest first (``current.toml`` is not a record); raises on a damaged one."""
+    good, damaged = scan_store(directory)
+    if damaged:
+        raise damaged[0][1]
+    return good
+
+
+def scan_store(
+    directory: Path | None = None,
+) -> tuple[list[tuple[Path, CalibrationRecord]], list[tuple[Path, CalibrationError]]]:
+    """The readable records, oldest first, and the damaged ones with why, by name."""
     folder = directory or calibration_dir()
+    if folder.exists() and not folder.is_dir():
+        raise CalibrationError(f"calibration store {_where(folder)} is not a folder", field="store")
     if not folder.is_dir():
-        return []
-    out = [(p, load_record(p)) for p in sorted(folder.glob("*.toml")) if p.name != CURRENT]
-    return sorted(out, key=lambda pr: (pr[1].created_utc, pr[0].name))
+        return [], []
+    good, damaged = [], []
+    for p in sorted(folder.glob("*.toml")):
+        if p.name == CURRENT:
+            continue
+        try:
+            good.append((p, load_record(p)))
+        except CalibrationError as exc:
+            damaged.append((p, exc))
+    return sorted(good, key=lambda pr: (pr[1].created_utc, pr[0].name)), damaged
 
 
 def set_current(name: str, *, directory: Path | None = None) -> Path:
@@ -158,26 +252,35 @@ def set_current(name: str, *, directory: Path | None = None) -> Path:
     folder = directory or calibration_dir()
     file = name if name.endswith(".toml") else f"{name}.toml"
     path = folder / Path(file).name
-    load_record(path)  # must exist and be valid
-    (folder / CURRENT).write_text(dump_toml({"record": path.name}, "the calibration in use (bench stand use NAME)"))
+    _usable(path, load_record(path))  # must exist, be valid and accepted
+    write_text_atomic(
+        folder / CURRENT, dump_toml({"record": path.name}, "the calibration in use (bench stand use NAME)")
+    )
     return path
+
+
+def _usable(path: Path, record: CalibrationRecord) -> CalibrationRecord:
+    """``record`` if it may be the one in use, else ``CalibrationError`` saying why not."""
+    if not record.accepted:
+        why = "; ".join(record.rejected_because) or "no reason recorded"
+        raise CalibrationError(f"{path.name} was rejected by the quality gates ({why}): it cannot be current")
+    return record
 
 
 def current_record(directory: Path | None = None) -> tuple[Path, CalibrationRecord] | None:
     """The record ``current.toml`` names, or None when there is no ``current.toml``."""
     folder = directory or calibration_dir()
     pointer = folder / CURRENT
+    if folder.exists() and not folder.is_dir():
+        raise CalibrationError(f"calibration store {_where(folder)} is not a folder", field="store")
     if not pointer.exists():
         return None
-    try:
-        doc = tomllib.loads(pointer.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise CalibrationError(f"{pointer}: unreadable ({exc})") from None
+    doc, _text = read_toml(pointer, "the calibration pointer", CalibrationError)
     name = doc.get("record")
     if not isinstance(name, str) or not name:
         raise CalibrationError(f'{pointer}: needs record = "<file>.toml"', field="record")
     path = folder / Path(name).name
-    return path, load_record(path)
+    return path, _usable(path, load_record(path))
 
 
 def active_gamma() -> float | None:

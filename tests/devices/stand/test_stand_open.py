@@ -30,7 +30,7 @@ def test_sim_starts_a_simulated_stand_behind_the_real_driver() -> None:
         ("sim://?time_scale=abc", "not a number"),
         ("sim://?colour=red", "unknown option"),
         ("sim://?fault=meteor", "fault kind"),
-        ("udpin://0.0.0.0:14540", "unknown scheme"),
+        ("udpin://0.0.0.0:14540", "udpin:// is not accepted here"),
         ("serial://", "needs a path"),
         ("replay://x.mcap?timing=slow", "timing"),
     ],

@@ -217,7 +217,7 @@ def test_a_recording_without_vehicle_state_is_refused(tmp_path: Path) -> None:
         (f"replay://{HOVER}?timing=slow", DeviceError, "timing must be"),
         (f"replay://{HOVER}?speed=0", DeviceError, "speed must be"),
         (f"replay://{HOVER}?rate=3", BadConnectionString, "unknown option rate"),
-        ("sim://?noise=2", BadConnectionString, "noise=2 must be 0 or 1"),
+        ("sim://?noise=2", BadConnectionString, r"noise: must be an integer in \[0, 1\], got 2"),
         ("sim://?payload_at=0.2", BadConnectionString, "payload_at"),
         ("udpin://localhost", BadConnectionString, "HOST:PORT"),
         ("radio://0/80", BadConnectionString, "unknown scheme"),

@@ -69,7 +69,7 @@ def test_bench_sim_prints_one_ready_line_and_exits_cleanly(sig):
     "args, match",
     [
         (["--speed", "0"], "speed"),
-        (["--mavlink", "tcp://1.2.3.4:5760"], "unknown scheme 'tcp'"),
+        (["--mavlink", "tcp://1.2.3.4:5760"], "tcp:// is not accepted here"),
         (["--mavlink", "udpin://127.0.0.1"], "expected udpin://HOST:PORT"),
         (["--mavlink", "udpin://127.0.0.1:99999"], "out of range"),
         (["--mavlink", "udpin:127.0.0.1:14550"], "write udpin://127.0.0.1:14550"),
