@@ -11,7 +11,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from bench.errors import TruncatedRecording
+from bench.errors import CorruptRecording, TruncatedRecording
 from bench.telemetry.reader import RecordingSummary, open_recording
 from bench.telemetry.recover import recover
 
@@ -27,8 +27,15 @@ def register(app: typer.Typer) -> None:
 def info(
     recording: Annotated[Path, typer.Argument(help="An .mcap recording.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    verify: Annotated[
+        bool, typer.Option("--verify/--no-verify", help="Check every chunk's CRC (reads the whole file).")
+    ] = True,
 ) -> None:
-    """Show a recording's topics, message types, counts, rates, duration and metadata."""
+    """Show a recording's topics, message types, counts, rates, duration and metadata.
+
+    Every chunk's CRC is checked first (``--no-verify`` skips it, and says so): a damaged chunk
+    is an error naming where it is (exit status 2), with the fix, `bench recover`.
+    """
     rec = open_recording(recording)
     summary = rec.summary()
     if rec.truncated:
@@ -36,10 +43,25 @@ def info(
             f"{recording} is truncated (no valid footer and summary; {summary.message_count} messages "
             f"readable): run `bench recover {recording} -o FIXED.mcap`"
         )
+    if verify:
+        report = rec.verify()
+        if report.bad_chunks or report.stopped or report.messages != summary.message_count:
+            where = ", ".join(f"byte {at}" for at in report.bad_chunk_offsets[:5])
+            damage = f"{report.bad_chunks} damaged chunk(s) at {where}" if report.bad_chunks else "damaged records"
+            lost = summary.message_count - report.messages
+            raise CorruptRecording(
+                f"{recording}: {damage} ({lost} of {summary.message_count} messages unreadable"
+                + (f"; {report.stopped}" if report.stopped else "")
+                + f"): run `bench recover {recording} -o FIXED.mcap`"
+            )
     if as_json:
-        typer.echo(json.dumps(summary_as_json(summary), indent=2))
+        doc = summary_as_json(summary)
+        doc["verified"] = verify
+        typer.echo(json.dumps(doc, indent=2))
     else:
         _print_summary(summary)
+        if not verify:
+            typer.echo("chunks not verified (--no-verify): damage inside a chunk would not show")
 
 
 def recover_cmd(

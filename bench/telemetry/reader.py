@@ -137,6 +137,18 @@ class Recording:
         with self._open() as f, _damage_is_corruption(self.path, "has damaged attachments"):
             return {a.name: (a.media_type, a.data) for a in SeekingReader(f).iter_attachments()}
 
+    def verify(self) -> ScanReport:
+        """Read every record front to back, checking each chunk's CRC and decompression.
+
+        The summary section alone cannot see damage inside a chunk (its counts were written
+        before): ``bad_chunks`` / ``bad_chunk_offsets`` say where the bytes are damaged, and
+        ``messages`` how many messages are readable.
+        """
+        report = ScanReport()
+        for _ in scan(self.path, report):
+            pass
+        return report
+
     def summary(self) -> RecordingSummary:
         """Counts, rates, times, metadata and attachment names (computed once)."""
         if self._summary is None:

@@ -13,7 +13,7 @@ import os
 import struct
 import zlib
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import zstandard
@@ -48,6 +48,10 @@ class ScanReport:
     stopped: str | None = None
     #: chunks skipped because their data or CRC was bad
     bad_chunks: int = 0
+    #: where each of them starts, bytes into the file
+    bad_chunk_offsets: list[int] = field(default_factory=list)
+    #: messages the scan yielded
+    messages: int = 0
     #: messages dropped because their channel was never declared (damage before them)
     orphan_messages: int = 0
 
@@ -91,6 +95,7 @@ def scan(path: Path, report: ScanReport) -> Iterator[Record]:
                 records = _chunk_records(body)
                 if records is None:
                     report.bad_chunks += 1
+                    report.bad_chunk_offsets.append(at)
                     continue
             elif opcode == Opcode.MESSAGE or opcode in _READERS:
                 records = _parse(opcode, body)
@@ -102,9 +107,11 @@ def scan(path: Path, report: ScanReport) -> Iterator[Record]:
             for record in records:
                 if isinstance(record, Channel):
                     channels.add(record.id)
-                elif isinstance(record, Message) and record.channel_id not in channels:
-                    report.orphan_messages += 1
-                    continue
+                elif isinstance(record, Message):
+                    if record.channel_id not in channels:
+                        report.orphan_messages += 1
+                        continue
+                    report.messages += 1
                 yield record
 
 

@@ -56,8 +56,9 @@ def test_info_json(every_topic: tuple[Path, Written]) -> None:
         "topics",
         "metadata",
         "attachments",
+        "verified",
     }
-    assert doc["message_count"] == len(written) and doc["truncated"] is False
+    assert doc["message_count"] == len(written) and doc["truncated"] is False and doc["verified"] is True
     assert doc["start_ns"] == written[0][1] and doc["end_ns"] == written[-1][1]
     rotors = doc["topics"]["/vehicle/rotors"]
     assert set(rotors) == {"message_type", "count", "rate_hz", "first_ns", "last_ns"}
