@@ -16,6 +16,7 @@ from mcap.writer import Writer
 
 import bench
 from bench.errors import RecordingError
+from bench.files import atomic_output
 from bench.telemetry.scan import ScanReport, scan
 
 
@@ -43,14 +44,10 @@ def recover(source: str | Path, target: str | Path) -> RecoveryResult:
     report = ScanReport()
     records = scan(source, report)  # checks the source before the target is created
     first = next(records, None)
-    try:
-        out = open(target, "wb")  # noqa: SIM115 - closed below
-    except OSError as exc:
-        raise RecordingError(f"cannot create {target}: {exc.strerror}") from exc
     schema_ids: dict[int, int] = {}
     channel_ids: dict[int, int] = {}
     counts = {"messages": 0, "metadata": 0, "attachments": 0}
-    with out:
+    with atomic_output(target, RecordingError, "the recovered recording") as out:  # whole, or not at all
         writer = Writer(out)
         writer.start(library=f"bench/{bench.__version__} recover")
         for record in itertools.chain([first] if first is not None else [], records):

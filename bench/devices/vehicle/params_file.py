@@ -25,6 +25,7 @@ from pathlib import Path
 
 from bench.devices.vehicle import param_codec
 from bench.errors import ParamError
+from bench.files import write_text_atomic
 
 HEADER = "# Vehicle-Id Component-Id Name Value Type"
 #: MAVLink's param_id is 16 bytes
@@ -154,11 +155,7 @@ def format_params(entries: Iterable[ParamEntry], *, comment: Sequence[str] = (),
 
 def write_params(path: str | Path, entries: Iterable[ParamEntry], *, comment: Sequence[str] = ()) -> None:
     """Write ``entries`` as a .params file (a write error raises :class:`ParamError`)."""
-    p = Path(path)
-    try:
-        p.write_text(format_params(entries, comment=comment), encoding="utf-8")
-    except OSError as exc:
-        raise ParamError(f"{p}: cannot write parameter file ({exc.strerror or exc})") from None
+    write_text_atomic(path, format_params(entries, comment=comment), ParamError, "parameter file")
 
 
 def diff_params(reference: Sequence[ParamEntry], other: Sequence[ParamEntry]) -> list[ParamDiff]:

@@ -27,6 +27,7 @@ import tomli_w
 
 from bench.checks import check_number, short
 from bench.errors import CalibrationError, UserError
+from bench.files import write_text_atomic
 from bench.model.vehicle import VehicleSpec
 from bench.tomlspec import read_toml
 from bench.trials.calibration.quality import plausible_gamma_range
@@ -107,17 +108,6 @@ def writable_store(directory: Path | None = None) -> Path:
     return folder
 
 
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``path`` whole or not at all (a temporary file beside it, then a rename)."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise CalibrationError(f"{path}: cannot write ({exc.strerror or exc})") from None
-
-
 def record_name(stand_id: str, when: _dt.datetime | None = None) -> str:
     """``YYYYmmddTHHMMSSZ-<stand>``: sortable, one file per run."""
     when = when or _dt.datetime.now(_dt.UTC)
@@ -162,7 +152,7 @@ def save_record(record: CalibrationRecord, *, activate: bool = False, directory:
     header = "rotor calibration record: P = gamma f^1.5 (eq 3), written by `bench calibrate`"
     if not record.accepted:
         header += "\nREJECTED by the quality gates: never made current (see rejected_because)"
-    write_text_atomic(path, dump_toml(doc, header))
+    write_text_atomic(path, dump_toml(doc, header), CalibrationError, "the calibration record")
     if activate and record.accepted:
         set_current(path.name, directory=folder)
     return path
