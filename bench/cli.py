@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> None:
     """
     try:
         # not standalone: click's own usage errors come back here, to be printed on one line
-        status = app(args=argv, standalone_mode=False)
+        status = app(args=argv, prog_name="bench", standalone_mode=False)
     except UserError as exc:
         _fail(str(exc))
     except _ClickException as exc:

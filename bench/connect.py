@@ -26,7 +26,7 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
 
-from bench.checks import short
+from bench.checks import check_int, check_number, short
 from bench.devices.arms import open as arms_open
 from bench.devices.arms.base import ArmSet, FaultCallback
 from bench.devices.arms.calibration import ArmsCalibration
@@ -104,13 +104,12 @@ def open_stand(
         raise
 
 
-def check_stand_twin(gamma: float, idle_w: float, time_scale: float) -> None:
+def check_stand_twin(gamma: float, idle_w: float, time_scale: float, seed: int = 0) -> None:
     """The simulated stand's settings, checked (UserError naming the one that is wrong)."""
-    for name, value in (("gamma", gamma), ("time_scale", time_scale)):
-        if not (math.isfinite(value) and value > 0):
-            raise UserError(f"{name} must be > 0, got {value:g}", field=name)
-    if not (math.isfinite(idle_w) and idle_w >= 0):
-        raise UserError(f"idle_w must be >= 0, got {idle_w:g}", field="idle_w")
+    check_int("seed", seed, ge=0, le=MAX_SEED)
+    check_number("gamma", gamma, gt=0, le=1000.0, unit="W/N^1.5")
+    check_number("time_scale", time_scale, gt=0, le=1000.0)
+    check_number("idle_w", idle_w, ge=0, le=1000.0, unit="W")
 
 
 def _start_stand_twin(cs: ConnectionString) -> SimStand:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
@@ -11,7 +10,8 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from bench.errors import ParamError, UserError
+from bench.checks import check_int, check_number
+from bench.errors import ParamError
 
 if TYPE_CHECKING:
     from bench.devices.vehicle.params_file import ParamEntry
@@ -39,9 +39,7 @@ def _progress(label: str) -> Progress:
 
 
 def _check_timeout(timeout: float) -> float:
-    if not (math.isfinite(timeout) and 0.0 < timeout <= 600.0):
-        raise UserError(f"--timeout must be a number of seconds in (0, 600], got {timeout:g}", field="timeout")
-    return timeout
+    return check_number("--timeout", timeout, gt=0.0, le=600.0, unit="s")
 
 
 def _pull(connect: str, timeout: float) -> list[ParamEntry]:
@@ -86,8 +84,7 @@ def params_push(
     from bench.devices.vehicle.param_client import ParamClient
 
     path, entries = _reference(file)
-    if retries < 0:
-        raise ParamError("--retries must be >= 0", field="retries")
+    check_int("--retries", retries, ge=0, le=100, error=ParamError)
     with ParamClient.connect(connect, timeout_s=_check_timeout(timeout)) as client:
         if client.armed and not armed_ok:
             raise ParamError("the vehicle is armed: land first, or pass --armed-ok")

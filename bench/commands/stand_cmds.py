@@ -370,7 +370,7 @@ def stand_sim(
     from bench.connect import check_stand_twin
     from bench.sim.stand.server import IDLE_W_DEFAULT, start_sim_stand
 
-    check_stand_twin(gamma, IDLE_W_DEFAULT, time_scale)
+    check_stand_twin(gamma, IDLE_W_DEFAULT, time_scale, seed)
     sim = start_sim_stand(link, seed=seed, gamma=gamma, idle_w=IDLE_W_DEFAULT, time_scale=time_scale)
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}

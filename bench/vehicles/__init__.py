@@ -7,11 +7,10 @@ naming the field, e.g. ``arm.length_m: must be > 0, got -1``.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
-from bench.checks import check_int, check_number
+from bench.checks import check_int, check_number, short
 from bench.errors import SpecError
 from bench.model.vehicle import (
     ArmSpec,
@@ -69,14 +68,13 @@ class _Fields:
             raise SpecError(f"{self.prefix}.{key}: must be a string, got {value!r}", field=f"{self.prefix}.{key}")
         return value
 
-    def vector(self, key: str, n: int) -> tuple[float, ...]:
+    def vector(self, key: str, n: int, bound: float = MAX_LENGTH_M) -> tuple[float, ...]:
+        """``n`` finite numbers, each within +-``bound``."""
         name = f"{self.prefix}.{key}"
         value = self._raw(key, None)
         if not isinstance(value, list) or len(value) != n:
-            raise SpecError(f"{name}: must be a list of {n} numbers, got {value!r}", field=name)
-        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value):
-            raise SpecError(f"{name}: must hold finite numbers, got {value!r}", field=name)
-        return tuple(float(v) for v in value)
+            raise SpecError(f"{name}: must be a list of {n} numbers, got {short(value)}", field=name)
+        return tuple(check_number(name, v, ge=-bound, le=bound, error=SpecError) for v in value)
 
 
 def parse_vehicle(doc: dict[str, Any]) -> VehicleSpec:

@@ -60,12 +60,14 @@ def bus_arguments(
     on_fault: FaultCallback | None,
 ) -> dict[str, Any]:
     """The :class:`DxlArms` keyword arguments a bus connection string gives (real or simulated port)."""
-    latency = cs.float_option("latency_ms", -1.0)
+    latency = cs.float_option("latency_ms", -1.0)  # absent: the driver's own
+    if latency != -1.0:
+        latency = cs.float_option("latency_ms", 0.0, ge=0.0, le=1000.0)
     return {
-        "baud": cs.int_option("baud", 57600),
+        "baud": cs.baud(57600),
         "spec": spec,
         "calibration": calibration,
-        "retries": cs.int_option("retries", 3),
+        "retries": cs.int_option("retries", 3, ge=0, le=100),
         "latency_ms": latency if latency >= 0 else None,
         "recorder": recorder,
         "on_fault": on_fault,
