@@ -10,9 +10,13 @@ number the user typed.
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 from bench.errors import UserError
+
+#: the largest seed a command takes (numpy takes any non-negative integer; this bounds a typo)
+MAX_SEED = 2**63 - 1
 
 
 def short(value: Any) -> str:
@@ -23,8 +27,16 @@ def short(value: Any) -> str:
         return f"{float(value):.6g}" if abs(value) < 10**308 else "a number of over 300 digits"
     if isinstance(value, (int, float)):
         return f"{value:.6g}"
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
+    return short_text(repr(value), 40)
+
+
+def short_text(text: str, limit: int = 120) -> str:
+    """``text`` for a one-line message: runs of more than 12 digits shortened, cut to ``limit``."""
+    text = _DIGITS.sub(lambda m: f"{m.group()[:6]}...({len(m.group())} digits)", text)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+_DIGITS = re.compile(r"\d{13,}")
 
 
 def check_number(

@@ -26,7 +26,7 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
 
-from bench.checks import check_int, check_number, short
+from bench.checks import MAX_SEED, check_int, check_number, short
 from bench.devices.arms import open as arms_open
 from bench.devices.arms.base import ArmSet, FaultCallback
 from bench.devices.arms.calibration import ArmsCalibration
@@ -46,8 +46,6 @@ from bench.sim.stand.faults import SimFault
 from bench.sim.stand.server import IDLE_W_DEFAULT, SimStand, start_sim_stand
 from bench.telemetry.recorder import Recorder
 
-#: seeds are numpy's (any non-negative integer); bounded so that a typo of 300 digits is refused
-MAX_SEED = 2**63 - 1
 STAND_SIM_OPTIONS = (
     "seed",
     "gamma",

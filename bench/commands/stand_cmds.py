@@ -68,7 +68,7 @@ def _connection(connect: str | None, backend: Backend | None, recording: Path | 
         raise UserError("--recording goes with --backend replay", field="recording")
     if backend is Backend.sim and connect is not None and not connect.startswith("sim://"):
         raise UserError("--backend sim conflicts with --connect " + connect, field="connect")
-    return connect or DEFAULT_CONNECT
+    return DEFAULT_CONNECT if connect is None else connect  # an empty -c '' is refused by the parser
 
 
 def _present(outcome: CalibrationOutcome, as_json: bool, source: str) -> None:
@@ -174,10 +174,10 @@ def calibrate(
     spec = _sweep_spec(spec_path, cs.target if cs.scheme == "replay" else None)
     if min_thrust_n is not None:
         spec = dataclasses.replace(spec, min_thrust_n=min_thrust_n)
-    prepare_output(out_dir)  # before the stand: a run must never end with nowhere to write
     with open_stand(
         connection, limits=spec.limits, slew_us_per_s=spec.slew_us_per_s, watchdog_s=spec.watchdog_s
     ) as stand:
+        prepare_output(out_dir)  # before the sweep: a run must never end with nowhere to write
         err = Console(stderr=True)
         with Progress(
             TextColumn("[bold]{task.description}"),

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from typing import TypeVar
 from urllib.parse import parse_qsl, urlsplit
 
-from bench.checks import check_int, check_number, short
+from bench.checks import check_int, check_number, short, short_text
 from bench.errors import BadConnectionString
 
 SCHEMES = ("serial", "sim", "replay", "udpin", "udpout", "tcp")
@@ -124,8 +124,13 @@ class ConnectionString:
         """The ``baud`` option of a serial port (``default`` when absent), 1..20 Mbaud."""
         return self.int_option("baud", default, ge=1, le=MAX_BAUD)
 
+    def _check_mavlink_options(self) -> None:
+        """A live MAVLink link takes no options but a serial port's baud."""
+        self.check_options(("baud",) if self.scheme == "serial" else ())
+
     def mavsdk_address(self) -> str:
         """This link in MAVSDK's spelling (``udpin://H:P``, ``tcpout://H:P``, ``serial:///dev/X:BAUD``)."""
+        self._check_mavlink_options()
         if self.scheme == "serial":
             return f"serial://{self.target}:{self.baud()}"
         host, port = self.host_port()
@@ -133,6 +138,7 @@ class ConnectionString:
 
     def mavutil_device(self) -> tuple[str, int]:
         """(device, baud) in pymavlink's spelling (``udpin:H:P``, ``tcp:H:P``, ``/dev/X``)."""
+        self._check_mavlink_options()
         if self.scheme == "serial":
             return self.target, self.baud()
         host, port = self.host_port()
@@ -177,11 +183,6 @@ def parse(text: str, *, allowed: tuple[str, ...] = SCHEMES) -> ConnectionString:
     if scheme in NETWORK_SCHEMES:
         cs.host_port()  # validated now, so every user of a network link gets the same error
     return cs
-
-
-def short_text(text: str, limit: int = 120) -> str:
-    """A connection string cut to ``limit`` characters for a one-line message."""
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def free_udp_port(host: str = "127.0.0.1") -> int:

@@ -25,6 +25,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING, Literal, Protocol
 
+from bench.checks import MAX_SEED, check_int, check_number
 from bench.errors import UserError
 from bench.model.vehicle import Payload
 from bench.sim.mavlink.endpoint import EndpointAddress, UdpEndpoint
@@ -89,8 +90,7 @@ class Sitl:
         max_batch_steps: int = 20,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
-        if not MIN_SPEED <= speed <= MAX_SPEED:
-            raise UserError(f"speed {speed:g} is outside {MIN_SPEED:g}..{MAX_SPEED:g}", field="speed")
+        check_number("speed", speed, ge=MIN_SPEED, le=MAX_SPEED)
         self.vehicle = vehicle
         self.server = server
         self.speed = speed
@@ -201,6 +201,17 @@ def _payload(what: str, mass_kg: float, at_m: tuple[float, float]) -> Payload | 
     return Payload(float(mass_kg), (float(at_m[0]), float(at_m[1]))) if mass_kg > 0 else None
 
 
+def check_config(config: SitlConfig) -> tuple[Payload | None, Payload | None]:
+    """The numbers of ``config`` checked (UserError naming the one that is wrong): seed, speed,
+    payload and pickup; returns the payload and the pickup. Callers run it before they create
+    anything (a recording), so bad input leaves nothing behind."""
+    check_int("seed", config.seed, ge=0, le=MAX_SEED)
+    check_number("speed", config.speed, ge=MIN_SPEED, le=MAX_SPEED)
+    return _payload("payload", config.payload_mass_kg, config.payload_at_m), _payload(
+        "pickup", config.pickup_mass_kg, config.pickup_at_m
+    )
+
+
 def build_vehicle(config: SitlConfig) -> tuple[SimVehicle, ParamTable, list[str]]:
     """The simulated vehicle of ``config`` with the firmware parameters (UserError on bad input).
 
@@ -210,10 +221,7 @@ def build_vehicle(config: SitlConfig) -> tuple[SimVehicle, ParamTable, list[str]
     from bench.sim.vehicle.params import DEFAULT_PARAMS
     from bench.sim.vehicle.vehicle import SimVehicle
 
-    if not 0 <= config.seed < 2**63:
-        raise UserError(f"seed {config.seed} must be a non-negative integer", field="seed")
-    payload = _payload("payload", config.payload_mass_kg, config.payload_at_m)
-    pickup = _payload("pickup", config.pickup_mass_kg, config.pickup_at_m)
+    payload, pickup = check_config(config)
     table, added = ParamTable.load(FIRMWARE_PARAMS, config.params_file)
     vehicle = SimVehicle(
         params={k: v for k, v in table.values().items() if k in DEFAULT_PARAMS},
@@ -236,8 +244,7 @@ def build_sitl(config: SitlConfig) -> tuple[Sitl, list[str]]:
     """
     if not config.mavlink:
         raise UserError("give at least one --mavlink endpoint", field="mavlink")
-    if not MIN_SPEED <= config.speed <= MAX_SPEED:
-        raise UserError(f"speed {config.speed:g} is outside {MIN_SPEED:g}..{MAX_SPEED:g}", field="speed")
+    check_config(config)
     addresses = [EndpointAddress.parse(text) for text in config.mavlink]
     vehicle, table, added = build_vehicle(config)
     endpoints: list[UdpEndpoint] = []

@@ -31,6 +31,7 @@ Dynamixel link is used.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import logging
 import math
 import time
@@ -52,7 +53,7 @@ from bench.model.morphology import optimal_morphology
 from bench.model.vehicle import Payload, VehicleSpec
 from bench.sim.lockstep import SnapshotRecorder
 from bench.sim.mavlink.params import FIRMWARE_PARAMS
-from bench.sim.sitl import SitlConfig
+from bench.sim.sitl import SitlConfig, check_config
 from bench.telemetry.metadata import standard_metadata
 from bench.telemetry.reader import RecordingSummary, open_recording
 from bench.telemetry.recorder import Recorder
@@ -234,14 +235,10 @@ def flight_recorder(path: Path, trial_spec: dict[str, Any]) -> Recorder:
 def record_flight(plan: FlightPlan, out: Path, spec: VehicleSpec | None = None) -> RecordingSummary:
     """Fly ``plan`` on the simulated bench and record it to ``out``; the recording's summary."""
     spec = spec or load_vehicle()
+    config = SitlConfig(seed=plan.seed, pickup_mass_kg=plan.pickup_mass_kg, pickup_at_m=plan.pickup_at_m)
+    check_config(config)  # before the recording exists: bad input leaves no file behind
     with flight_recorder(out, plan.spec()) as rec:
-        config = SitlConfig(
-            seed=plan.seed,
-            pickup_mass_kg=plan.pickup_mass_kg,
-            pickup_at_m=plan.pickup_at_m,
-            recorder=rec,
-            devices=(SnapshotDevice(rec, plan.snapshot_rate_hz),),
-        )
+        config = dataclasses.replace(config, recorder=rec, devices=(SnapshotDevice(rec, plan.snapshot_rate_hz),))
         asyncio.run(_fly(plan, spec, config, rec))
     return open_recording(out).summary()
 

@@ -92,6 +92,7 @@ class ParamClient:
                     source_system=SOURCE_SYSTEM,
                     source_component=SOURCE_COMPONENT,
                     autoreconnect=False,
+                    retries=max(1, int(timeout_s)),  # TCP: one try a second, within the timeout
                 )
         except (OSError, ValueError) as exc:
             raise DeviceError(f"{connection}: cannot open the link ({exc})") from None

@@ -138,7 +138,10 @@ def validate_theta(spec: VehicleSpec, theta_rad: npt.ArrayLike, *, check_spacing
     if t.shape[-1:] != (4,) or t.ndim > 2:
         raise InvalidMorphology(f"a morphology is four arm angles, got shape {t.shape}", field="theta")
     if not np.all(np.isfinite(t)):
-        raise InvalidMorphology(f"arm angles must be finite, got {np.degrees(t).tolist()} deg", field="theta")
+        i = int(np.argwhere(~np.isfinite(t))[0][-1])
+        raise InvalidMorphology(
+            f"arm {i + 1} angle must be finite, got {short(np.degrees(t).tolist())} deg", field="theta"
+        )
     lo, hi = spec.theta_bounds_rad
     bad = np.argwhere((t < lo - 1e-9) | (t > hi + 1e-9))
     if bad.size:

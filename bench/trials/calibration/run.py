@@ -116,7 +116,8 @@ def _now() -> str:
 
 
 def prepare_output(out_dir: str | Path) -> Path:
-    """The output folder, created; the store checked writable: both before any work is done."""
+    """The output folder, created, once the store is checked writable: before any work is written."""
+    check_store()
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise CalibrationError(f"-o {out}: exists and is not a folder", field="out")
@@ -126,7 +127,6 @@ def prepare_output(out_dir: str | Path) -> Path:
         raise CalibrationError(
             f"-o {out}: cannot create the output folder ({exc.strerror or exc})", field="out"
         ) from None
-    check_store()
     return out
 
 
@@ -244,11 +244,10 @@ def calibrate_csv(
 ) -> CalibrationOutcome:
     """Fit an RCbenchmark / Tyto CSV log, judge the fit and store the record."""
     imported = import_stand_csv(csv_path, settle_s=settle_s)
-    out = prepare_output(out_dir)
-    outcome = CalibrationOutcome(
-        imported.plateaus, out, csv=imported, plateaus_csv=write_plateaus_csv(imported.plateaus, out / "plateaus.csv")
-    )
-    fit = _judged_fit(imported.plateaus, min_thrust_n, drop_outliers, outcome)
+    outcome = CalibrationOutcome(imported.plateaus, Path(out_dir), csv=imported)
+    fit = _judged_fit(imported.plateaus, min_thrust_n, drop_outliers, outcome)  # before anything is written
+    outcome.out_dir = prepare_output(out_dir)
+    outcome.plateaus_csv = write_plateaus_csv(imported.plateaus, outcome.out_dir / "plateaus.csv")
     record = CalibrationRecord(
         name=record_name(f"csv#{imported.path.stem}"),
         gamma_w_per_n1_5=fit.gamma_w_per_n1_5,

@@ -20,11 +20,17 @@ from pathlib import Path
 from typing import Any
 
 from bench.checks import check_number
-from bench.devices.stand.base import THROTTLE_MIN_US, SafetyLimits
+from bench.devices.stand.base import LIMIT_RANGES, THROTTLE_MAX_US, THROTTLE_MIN_US, SafetyLimits
 from bench.errors import SpecError
 from bench.tomlspec import read_toml
 
 DIRECTIONS = ("up", "down", "up-down")
+#: the longest any one wait of a step may be (settle, average, cooldown, spin-down), stand seconds:
+#: ten minutes is far past any rotor's settling; a bigger number is a typo that would hold the
+#: motor running for hours
+MAX_STEP_TIME_S = 600.0
+#: thrusts in a spec (spread, fit cut-off) are bounded by the stand's thrust ceiling
+MAX_THRUST_N = LIMIT_RANGES["thrust_n_max"][1]
 MODES = ("steps", "ramp")
 
 
@@ -231,8 +237,9 @@ def parse_sweep_spec(doc: dict[str, Any], source_text: str = "") -> SweepSpec:
                 field="steps.throttle_us",
             )
         else:
-            start, stop = steps.num("start_us"), steps.num("stop_us")
-            step = steps.num("step_us", gt=0)
+            start = steps.num("start_us", ge=THROTTLE_MIN_US, le=THROTTLE_MAX_US)
+            stop = steps.num("stop_us", ge=THROTTLE_MIN_US, le=THROTTLE_MAX_US)
+            step = steps.num("step_us", gt=0, le=THROTTLE_MAX_US - THROTTLE_MIN_US)
             if stop < start:
                 raise SpecError("steps.stop_us: must be >= steps.start_us", field="steps.stop_us")
             count = math.floor((stop - start) / step + 1e-9) + 1
@@ -256,9 +263,11 @@ def parse_sweep_spec(doc: dict[str, Any], source_text: str = "") -> SweepSpec:
         repeats = r.integer("repeats", 1, ge=1, le=100)
 
     slew = timing.num("slew_us_per_s", 500.0, gt=0, le=10000)
-    settle_s = timing.num("settle_s", 1.0, ge=0)
-    average_s = timing.num("average_s", 2.0, gt=0)
-    max_settle_s = timing.num("max_settle_s", settle_s + 3 * average_s, ge=settle_s + average_s)
+    settle_s = timing.num("settle_s", 1.0, ge=0, le=MAX_STEP_TIME_S)
+    average_s = timing.num("average_s", 2.0, gt=0, le=MAX_STEP_TIME_S)
+    max_settle_s = timing.num(
+        "max_settle_s", settle_s + 3 * average_s, ge=settle_s + average_s, le=settle_s + 3 * MAX_STEP_TIME_S
+    )
     cooldown_throttle = timing.num("cooldown_throttle_us", THROTTLE_MIN_US)
     _throttle_ok(cooldown_throttle, "timing.cooldown_throttle_us", limits)
     spec = SweepSpec(
@@ -273,14 +282,14 @@ def parse_sweep_spec(doc: dict[str, Any], source_text: str = "") -> SweepSpec:
         settle_s=settle_s,
         average_s=average_s,
         max_settle_s=max_settle_s,
-        cooldown_s=timing.num("cooldown_s", 0.0, ge=0),
+        cooldown_s=timing.num("cooldown_s", 0.0, ge=0, le=MAX_STEP_TIME_S),
         cooldown_throttle_us=cooldown_throttle,
         tare_initial=tare.flag("initial", True),
         retare_between_steps=tare.flag("between_steps", False),
-        spin_down_s=tare.num("spin_down_s", 1.0, ge=0.1),
-        max_thrust_std_n=plateau.num("max_thrust_std_n", 0.3, gt=0),
-        max_thrust_std_rel=plateau.num("max_thrust_std_rel", 0.02, ge=0),
-        min_thrust_n=fit.num("min_thrust_n", 1.5, ge=0),
+        spin_down_s=tare.num("spin_down_s", 1.0, ge=0.1, le=MAX_STEP_TIME_S),
+        max_thrust_std_n=plateau.num("max_thrust_std_n", 0.3, gt=0, le=MAX_THRUST_N),
+        max_thrust_std_rel=plateau.num("max_thrust_std_rel", 0.02, ge=0, le=1.0),
+        min_thrust_n=fit.num("min_thrust_n", 1.5, ge=0, le=MAX_THRUST_N),
         watchdog_s=watchdog_s,
         limits=limits,
         source_text=source_text,
