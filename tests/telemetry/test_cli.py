@@ -227,3 +227,19 @@ def test_sigkilled_recorder_is_recovered(tmp_path: Path) -> None:
     assert n == open_recording(fixed).summary().message_count >= 2 * len(old_enough)
     info = bench("info", fixed, "--json")
     assert info.returncode == 0 and json.loads(info.stdout)["message_count"] == n
+
+
+def test_info_finds_a_damaged_chunk_the_summary_does_not_show(tmp_path: Path) -> None:
+    """The summary stays valid when bytes inside a chunk flip: info must check the chunks' CRCs."""
+    data, offsets = _four_chunks(tmp_path)
+    data[offsets[1] + 60 : offsets[1] + 70] = b"\xaa" * 10  # inside chunk 2; the footer and summary intact
+    flipped = tmp_path / "flipped.mcap"
+    flipped.write_bytes(bytes(data))
+    assert not open_recording(flipped).truncated  # opens as a whole file
+    assert_one_line_error(bench("info", flipped), f"damaged chunk(s) at byte {offsets[1]}", "10 of 40", "recover")
+    unchecked = bench("info", flipped, "--no-verify")
+    assert unchecked.returncode == 0 and "chunks not verified" in unchecked.stdout
+    fixed = tmp_path / "fixed.mcap"
+    assert bench("recover", flipped, "-o", fixed).returncode == 0
+    again = bench("info", fixed, "--json")
+    assert again.returncode == 0 and json.loads(again.stdout)["message_count"] == 30

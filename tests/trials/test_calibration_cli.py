@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -139,3 +140,40 @@ def test_the_real_cli_exit_statuses(tmp_path: Path) -> None:
     assert trip.returncode == 3, trip.stderr
     last = trip.stderr.strip().splitlines()[-1]
     assert "safety trip (current_a_max)" in last and "kept 5 plateaus" in last and "Traceback" not in trip.stderr
+
+
+def test_a_replay_takes_the_recorded_spec_and_refuses_a_different_one(tmp_path: Path) -> None:
+    recording = str(REPO / "recordings" / "stand_sweep.mcap")  # recorded with sweeps/quick.toml
+    refused = runner.invoke(
+        app, ["calibrate", "--recording", recording, "--spec", str(REPO / "sweeps" / "default.toml")]
+    )
+    assert isinstance(refused.exception, SpecError), refused.output
+    assert "differs from the sweep spec recorded" in str(refused.exception) and "'quick'" in str(refused.exception)
+    replayed = runner.invoke(app, ["calibrate", "--recording", recording, "-o", str(tmp_path), "--json"])
+    assert replayed.exit_code == 0, replayed.output
+    doc = json.loads(replayed.output)
+    assert "divergences" not in doc and doc["status"] == "accepted"
+    assert tomllib.loads(Path(doc["record"]).read_text())["spec"]["name"] == "quick"
+
+
+def test_tare_refuses_a_recording_and_its_help_does_not_offer_one() -> None:
+    result = runner.invoke(app, ["stand", "tare", "-c", f"replay://{REPO}/recordings/stand_sweep.mcap"])
+    assert isinstance(result.exception, BadConnectionString) and "replay:// is not accepted" in str(result.exception)
+    assert "replay://" not in runner.invoke(app, ["stand", "tare", "--help"], env={"COLUMNS": "200"}).output
+    assert "replay://" in runner.invoke(app, ["stand", "identify", "--help"], env={"COLUMNS": "200"}).output
+
+
+def test_estop_says_whether_the_stand_confirmed() -> None:
+    from bench.sim.stand.server import start_sim_stand
+
+    with start_sim_stand(seed=36) as sim:
+        done = runner.invoke(app, ["stand", "estop", "-c", sim.port_path])
+        assert done.exit_code == 0 and "confirmed by the stand" in done.output
+        assert sim.fw.estop  # it did latch
+    master, slave = os.openpty()  # a port nobody answers on
+    try:
+        silent = runner.invoke(app, ["stand", "estop", "-c", os.ttyname(slave)])
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert isinstance(silent.exception, UserError) and "not confirmed" in str(silent.exception)

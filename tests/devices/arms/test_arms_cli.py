@@ -56,3 +56,18 @@ def test_device_problems_are_user_errors() -> None:
         result = runner.invoke(app, ["arms", *args])
         assert isinstance(result.exception, UserError), result.output
         assert needle in str(result.exception)
+
+
+def test_commands_that_drive_the_arms_refuse_a_recording_and_do_not_offer_it() -> None:
+    for args in (["move", "10", "20", "30", "40"], ["torque", "on"], ["reboot", "1"], ["scan"]):
+        result = runner.invoke(app, ["arms", *args, "-c", "replay://recordings/hover.mcap"])
+        assert isinstance(result.exception, UserError) and "replay:// is not accepted" in str(result.exception)
+        shown = runner.invoke(app, ["arms", args[0], "--help"], env={"COLUMNS": "200"})
+        assert "replay://" not in shown.output and "sim://" in shown.output
+    assert "replay://" in runner.invoke(app, ["arms", "status", "--help"], env={"COLUMNS": "200"}).output
+
+
+def test_scan_checks_the_sim_options_as_status_does() -> None:
+    for command in ("scan", "status"):
+        result = runner.invoke(app, ["arms", command, "-c", "sim://?bogus=1"])
+        assert isinstance(result.exception, UserError) and "unknown option bogus" in str(result.exception)

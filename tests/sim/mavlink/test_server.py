@@ -483,3 +483,17 @@ def test_recorder_keeps_commands_acks_and_params_but_not_telemetry(tmp_path):
     ack = next(f for f in frames if f.msg_name == "COMMAND_ACK")
     decoded = M.MAVLink(None).parse_buffer(ack.raw)[0]
     assert decoded.command == M.MAV_CMD_COMPONENT_ARM_DISARM and (ack.sysid, ack.compid) == (1, 1)
+
+
+def test_a_second_endpoint_on_a_udpin_port_in_use_is_refused():
+    """Two sims on one udpin port would split the ground station's traffic: the second must fail."""
+    from bench.devices.uri import free_udp_port
+    from bench.errors import BadConnectionString
+
+    taken = f"udpin://127.0.0.1:{free_udp_port()}"
+    first = UdpEndpoint(EndpointAddress.parse(taken))
+    try:
+        with pytest.raises(BadConnectionString, match="port in use"):
+            UdpEndpoint(EndpointAddress.parse(taken))
+    finally:
+        first.close()
