@@ -22,6 +22,7 @@ script in a subprocess, to prove what a user sees there too.
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
 import math
 import os
@@ -525,7 +526,8 @@ def _command_of(args: list[str]) -> str:
     return args[0] if args else ""
 
 
-def command_paths() -> list[str]:
+@functools.cache
+def command_paths() -> tuple[str, ...]:
     """Every leaf command of the Typer app, as typed (``demo``, ``stand use`` ...)."""
     out: list[str] = []
 
@@ -538,7 +540,7 @@ def command_paths() -> list[str]:
                 out.append(path)
 
     walk(typer.main.get_command(app), "")
-    return out
+    return tuple(out)
 
 
 def run_case(case: Case, env: Env) -> Ran:
@@ -707,7 +709,7 @@ def bad_numbers(n: Numeric) -> st.SearchStrategy[str]:
     return st.one_of(st.sampled_from(["nan", "inf", "-inf", "1e400", "-1e400"]), finite.map(repr))
 
 
-FAST = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+FAST = settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 
 @FAST

@@ -536,20 +536,33 @@ def send_estop(port: str, baud: int = DEFAULT_BAUD, confirm_s: float = ESTOP_CON
     port cannot be opened or written.
     """
     try:
-        with serial.Serial(port, baud, timeout=0.05, write_timeout=0.5) as ser:
-            ser.write(p.encode_command("THR", THROTTLE_MIN_US) + p.encode_command("ESTOP"))
-            ser.flush()
-            deadline = time.monotonic() + confirm_s
-            pending = b""
-            while time.monotonic() < deadline:
-                pending += ser.read(max(1, ser.in_waiting))
-                *lines, pending = pending.split(b"\n")
-                for line in lines:
-                    with contextlib.suppress(p.LineError):
-                        reply = p.parse_line(line)
-                        if isinstance(reply, p.Reply) and reply.ok and reply.command == "ESTOP":
-                            return True
-                pending = pending[-p.MAX_LINE_BYTES :]
+        ser = serial.Serial(port, baud, timeout=0.05, write_timeout=0.5)
     except (serial.SerialException, OSError, ValueError) as exc:
         raise DeviceError(f"cannot e-stop the stand on {port}: {exc}", field="connect") from None
+    with ser:
+        try:
+            ser.write(p.encode_command("THR", THROTTLE_MIN_US) + p.encode_command("ESTOP"))
+            ser.flush()
+        except (serial.SerialException, OSError) as exc:
+            raise DeviceError(f"cannot e-stop the stand on {port}: {exc}", field="connect") from None
+        return _estop_confirmed(ser, confirm_s)
+
+
+def _estop_confirmed(ser: serial.Serial, confirm_s: float) -> bool:
+    """Whether the stand's ``OK,ESTOP`` arrives within ``confirm_s``. Another program reading the
+    same port (a hung driver) may take it first, or make the read fail: then it is not confirmed."""
+    deadline = time.monotonic() + confirm_s
+    pending = b""
+    try:
+        while time.monotonic() < deadline:
+            pending += ser.read(max(1, ser.in_waiting))
+            *lines, pending = pending.split(b"\n")
+            for line in lines:
+                with contextlib.suppress(p.LineError):
+                    reply = p.parse_line(line)
+                    if isinstance(reply, p.Reply) and reply.ok and reply.command == "ESTOP":
+                        return True
+            pending = pending[-p.MAX_LINE_BYTES :]
+    except (serial.SerialException, OSError):
+        return False
     return False
