@@ -239,7 +239,7 @@ def scan_store(
 
 def set_current(name: str, *, directory: Path | None = None) -> Path:
     """Make the record ``name`` (file name, with or without ``.toml``) the one in use."""
-    folder = writable_store(directory)
+    folder = check_store(directory)  # the record must be in it already: nothing to create
     file = name if name.endswith(".toml") else f"{name}.toml"
     path = folder / Path(file).name
     _usable(path, load_record(path))  # must exist, be valid and accepted
