@@ -20,6 +20,8 @@ The MAVLink 2 dialect is handed to pymavlink per connection; the process environ
 
 from __future__ import annotations
 
+import contextlib
+import io
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -53,17 +55,21 @@ def mavutil_device(connection: str) -> tuple[str, int]:
     return parse_uri(connection, allowed=MAVLINK_SCHEMES).mavutil_device()
 
 
-def open_connection(connection: str, source_system: int, source_component: int) -> Any:
+def open_connection(connection: str, source_system: int, source_component: int, *, timeout_s: float = 10.0) -> Any:
     """A pymavlink connection speaking MAVLink 2 with the bench's dialect (DeviceError if it cannot open)."""
     device, baud = mavutil_device(connection)
     try:
-        conn = mavutil.mavlink_connection(
-            device,
-            baud=baud,
-            source_system=source_system,
-            source_component=source_component,
-            autoreconnect=False,
-        )
+        # pymavlink prints "... sleeping" on stdout between its TCP connection attempts: the
+        # one line the user sees is ours, below
+        with contextlib.redirect_stdout(io.StringIO()):
+            conn = mavutil.mavlink_connection(
+                device,
+                baud=baud,
+                source_system=source_system,
+                source_component=source_component,
+                autoreconnect=False,
+                retries=max(1, int(timeout_s)),  # TCP: one try a second, within the timeout
+            )
     except (OSError, ValueError) as exc:
         raise DeviceError(f"{connection}: cannot open the link ({exc})") from None
     # MAVLink 2 with the bench's dialect, given to this connection only: mavutil would pick its
@@ -102,7 +108,7 @@ class ParamClient:
     @classmethod
     def connect(cls, connection: str = "udpin://0.0.0.0:14550", *, timeout_s: float = 10.0) -> ParamClient:
         """Open the link and wait (at most ``timeout_s``) for an autopilot's heartbeat."""
-        conn = open_connection(connection, SOURCE_SYSTEM, SOURCE_COMPONENT)
+        conn = open_connection(connection, SOURCE_SYSTEM, SOURCE_COMPONENT, timeout_s=timeout_s)
         client = cls(connection, conn, 0, False)
         try:
             client.target_system, client.armed = client._wait_autopilot(timeout_s)

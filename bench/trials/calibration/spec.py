@@ -14,15 +14,23 @@ default). All times are stand time, seconds.
 from __future__ import annotations
 
 import math
+import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bench.devices.stand.base import THROTTLE_MAX_US, THROTTLE_MIN_US, SafetyLimits
+from bench.checks import check_number
+from bench.devices.stand.base import LIMIT_RANGES, THROTTLE_MAX_US, THROTTLE_MIN_US, SafetyLimits
 from bench.errors import SpecError
-from bench.tomlspec import check_number, read_toml
+from bench.tomlspec import read_toml
 
 DIRECTIONS = ("up", "down", "up-down")
+#: the longest any one wait of a step may be (settle, average, cooldown, spin-down), stand seconds:
+#: ten minutes is far past any rotor's settling; a bigger number is a typo that would hold the
+#: motor running for hours
+MAX_STEP_TIME_S = 600.0
+#: thrusts in a spec (spread, fit cut-off) are bounded by the stand's thrust ceiling
+MAX_THRUST_N = LIMIT_RANGES["thrust_n_max"][1]
 MODES = ("steps", "ramp")
 
 
@@ -131,7 +139,7 @@ class _Table:
         value = self.table.get(key, default)
         if value is None:
             raise SpecError(f"{name}: missing", field=name)
-        return check_number(name, value, gt=gt, ge=ge, le=le)
+        return check_number(name, value, gt=gt, ge=ge, le=le, error=SpecError)
 
     def integer(self, key: str, default: int, *, ge: int, le: int) -> int:
         name = f"{self.name}.{key}"
@@ -185,19 +193,8 @@ def _limits(doc: dict[str, Any]) -> tuple[SafetyLimits, float]:
     }
     t = _Table(doc, "limits", names)
     d = SafetyLimits()
-    voltage_v_min = t.num("voltage_v_min", d.voltage_v_min, ge=0)
-    voltage_v_max = t.num("voltage_v_max", d.voltage_v_max, gt=0)
-    if not voltage_v_min < voltage_v_max:
-        raise SpecError("limits.voltage_v_min: must be below limits.voltage_v_max", field="limits.voltage_v_min")
-    limits = SafetyLimits(
-        current_a_max=t.num("current_a_max", d.current_a_max, gt=0),
-        voltage_v_min=voltage_v_min,
-        voltage_v_max=voltage_v_max,
-        thrust_n_max=t.num("thrust_n_max", d.thrust_n_max, gt=0),
-        rpm_max=t.num("rpm_max", d.rpm_max, gt=0),
-        motor_temp_c_max=t.num("motor_temp_c_max", d.motor_temp_c_max, gt=0),
-        throttle_us_max=t.num("throttle_us_max", d.throttle_us_max, gt=THROTTLE_MIN_US, le=THROTTLE_MAX_US),
-    )
+    # each value a finite number here; its hard range (LIMIT_RANGES) is SafetyLimits' own check
+    limits = SafetyLimits(**{f: t.num(f, getattr(d, f)) for f in sorted(names - {"watchdog_s"})})
     return limits, t.num("watchdog_s", 1.0, ge=0.05, le=10.0)
 
 
@@ -240,8 +237,9 @@ def parse_sweep_spec(doc: dict[str, Any], source_text: str = "") -> SweepSpec:
                 field="steps.throttle_us",
             )
         else:
-            start, stop = steps.num("start_us"), steps.num("stop_us")
-            step = steps.num("step_us", gt=0)
+            start = steps.num("start_us", ge=THROTTLE_MIN_US, le=THROTTLE_MAX_US)
+            stop = steps.num("stop_us", ge=THROTTLE_MIN_US, le=THROTTLE_MAX_US)
+            step = steps.num("step_us", gt=0, le=THROTTLE_MAX_US - THROTTLE_MIN_US)
             if stop < start:
                 raise SpecError("steps.stop_us: must be >= steps.start_us", field="steps.stop_us")
             count = math.floor((stop - start) / step + 1e-9) + 1
@@ -265,9 +263,11 @@ def parse_sweep_spec(doc: dict[str, Any], source_text: str = "") -> SweepSpec:
         repeats = r.integer("repeats", 1, ge=1, le=100)
 
     slew = timing.num("slew_us_per_s", 500.0, gt=0, le=10000)
-    settle_s = timing.num("settle_s", 1.0, ge=0)
-    average_s = timing.num("average_s", 2.0, gt=0)
-    max_settle_s = timing.num("max_settle_s", settle_s + 3 * average_s, ge=settle_s + average_s)
+    settle_s = timing.num("settle_s", 1.0, ge=0, le=MAX_STEP_TIME_S)
+    average_s = timing.num("average_s", 2.0, gt=0, le=MAX_STEP_TIME_S)
+    max_settle_s = timing.num(
+        "max_settle_s", settle_s + 3 * average_s, ge=settle_s + average_s, le=settle_s + 3 * MAX_STEP_TIME_S
+    )
     cooldown_throttle = timing.num("cooldown_throttle_us", THROTTLE_MIN_US)
     _throttle_ok(cooldown_throttle, "timing.cooldown_throttle_us", limits)
     spec = SweepSpec(
@@ -282,14 +282,14 @@ def parse_sweep_spec(doc: dict[str, Any], source_text: str = "") -> SweepSpec:
         settle_s=settle_s,
         average_s=average_s,
         max_settle_s=max_settle_s,
-        cooldown_s=timing.num("cooldown_s", 0.0, ge=0),
+        cooldown_s=timing.num("cooldown_s", 0.0, ge=0, le=MAX_STEP_TIME_S),
         cooldown_throttle_us=cooldown_throttle,
         tare_initial=tare.flag("initial", True),
         retare_between_steps=tare.flag("between_steps", False),
-        spin_down_s=tare.num("spin_down_s", 1.0, ge=0.1),
-        max_thrust_std_n=plateau.num("max_thrust_std_n", 0.3, gt=0),
-        max_thrust_std_rel=plateau.num("max_thrust_std_rel", 0.02, ge=0),
-        min_thrust_n=fit.num("min_thrust_n", 1.5, ge=0),
+        spin_down_s=tare.num("spin_down_s", 1.0, ge=0.1, le=MAX_STEP_TIME_S),
+        max_thrust_std_n=plateau.num("max_thrust_std_n", 0.3, gt=0, le=MAX_THRUST_N),
+        max_thrust_std_rel=plateau.num("max_thrust_std_rel", 0.02, ge=0, le=1.0),
+        min_thrust_n=fit.num("min_thrust_n", 1.5, ge=0, le=MAX_THRUST_N),
         watchdog_s=watchdog_s,
         limits=limits,
         source_text=source_text,
@@ -310,3 +310,33 @@ def load_sweep_spec(path: str | Path) -> SweepSpec:
         return parse_sweep_spec(doc, text)
     except SpecError as exc:
         raise SpecError(f"{p.name}: {exc}", field=exc.field) from None
+
+
+#: the attachment of a sweep recording that holds the spec it ran (bench.trials.calibration.run)
+SPEC_ATTACHMENT = "sweep.toml"
+
+
+def recorded_sweep_spec(recording_path: str | Path) -> SweepSpec | None:
+    """The sweep spec a stand recording ran (its ``sweep.toml`` attachment), or None if it has none."""
+    from bench.telemetry.reader import open_recording
+
+    attached = open_recording(recording_path).attachments.get(SPEC_ATTACHMENT)
+    if attached is None:
+        return None
+    try:
+        text = attached[1].decode("utf-8")
+        return parse_sweep_spec(tomllib.loads(text), text)
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError, SpecError) as exc:
+        raise SpecError(f"{recording_path}: its {SPEC_ATTACHMENT} does not load ({exc})", field="recording") from None
+
+
+def spec_differences(a: SweepSpec, b: SweepSpec) -> list[str]:
+    """The fields (``as_dict`` names, ``limits.*`` for the limits) in which two specs differ."""
+    da, db = a.as_dict(), b.as_dict()
+    out = []
+    for key in da:
+        if isinstance(da[key], dict) and isinstance(db.get(key), dict):
+            out += [f"{key}.{k}" for k in da[key] if da[key][k] != db[key].get(k)]
+        elif da[key] != db.get(key):
+            out.append(key)
+    return out
