@@ -55,6 +55,10 @@ def _run(
         "flight.hover_s": duration,
     }
     spec = load_trial_spec(spec_path, kind=kind, overrides=overrides)
+    if connect is not None:
+        from bench.devices.uri import MAVLINK_SCHEMES, parse
+
+        parse(connect, allowed=MAVLINK_SCHEMES)  # a bad URL is one line before anything is created
     out = record or Path(f"trial-{kind}-{time.strftime('%Y%m%d-%H%M%S')}.mcap")
     if out.exists() and out.is_dir():
         raise UserError(f"--record {out}: is a directory", field="record")

@@ -23,8 +23,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from bench.checks import MAX_SEED, check_int, check_number
 from bench.errors import SpecError
-from bench.tomlspec import check_number, read_toml
+from bench.tomlspec import read_toml
 from bench.trials.variants import VARIANTS, Variant, variant
 
 KINDS = ("hover", "grasp")
@@ -79,7 +80,9 @@ _TABLES: dict[str, set[str]] = {
 def _xy(name: str, value: Any) -> tuple[float, float]:
     if not isinstance(value, list) or len(value) != 2:
         raise SpecError(f"{name}: must be [x, y] in m, got {value!r}", field=name)
-    x, y = (check_number(f"{name}[{i}]", v, ge=-MAX_OFFSET_M, le=MAX_OFFSET_M) for i, v in enumerate(value))
+    x, y = (
+        check_number(f"{name}[{i}]", v, ge=-MAX_OFFSET_M, le=MAX_OFFSET_M, error=SpecError) for i, v in enumerate(value)
+    )
     return x, y
 
 
@@ -105,10 +108,7 @@ def parse_trial_spec(data: dict[str, Any], *, kind: str | None = None) -> TrialS
     if "vehicle" in data:
         values["vehicle"] = variant(str(data["vehicle"])).name
     if "seed" in data:
-        seed = data["seed"]
-        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**31:
-            raise SpecError(f"seed: must be an integer in 0..2^31-1, got {seed!r}", field="seed")
-        values["seed"] = seed
+        values["seed"] = check_int("seed", data["seed"], ge=0, le=MAX_SEED, error=SpecError)
     for table, keys in _TABLES.items():
         got = data.get(table, {})
         if not isinstance(got, dict):
@@ -124,12 +124,12 @@ def _field(table: str, key: str, name: str, value: Any) -> dict[str, Any]:
     if key == "at_m":
         return {"payload_at_m" if table == "payload" else "pickup_at_m": _xy(name, value)}
     if key == "mass_kg":
-        mass = check_number(name, value, ge=0.0, le=MAX_PAYLOAD_KG)
+        mass = check_number(name, value, ge=0.0, le=MAX_PAYLOAD_KG, error=SpecError)
         return {"payload_mass_kg" if table == "payload" else "pickup_mass_kg": mass}
     if key == "waypoints_ned_m":
         if not isinstance(value, list) or not all(isinstance(p, list) and len(p) == 3 for p in value):
             raise SpecError(f"{name}: must be a list of [north, east, down] in m", field=name)
-        points = tuple(tuple(check_number(f"{name}[{i}]", v) for v in p) for i, p in enumerate(value))
+        points = tuple(tuple(check_number(f"{name}[{i}]", v, error=SpecError) for v in p) for i, p in enumerate(value))
         return {"waypoints_ned_m": points}
     bounds: dict[str, tuple[float, float]] = {
         "takeoff_alt_m": (0.5, 10.0),
@@ -143,7 +143,7 @@ def _field(table: str, key: str, name: str, value: Any) -> dict[str, Any]:
         "max_tilt_deg": (5.0, 60.0),
     }
     lo, hi = bounds[key]
-    return {key: check_number(name, value, ge=lo, le=hi)}
+    return {key: check_number(name, value, ge=lo, le=hi, error=SpecError)}
 
 
 def check_spec(spec: TrialSpec) -> TrialSpec:
