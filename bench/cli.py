@@ -27,6 +27,7 @@ COMMAND_MODULES = (
     "bench.commands.telemetry_cmds",  # info, recover
     "bench.commands.sim_cmds",  # sim
     "bench.commands.trial_cmds",  # trial
+    "bench.commands.sweep_cmds",  # sweep
     "bench.commands.companion_cmds",  # companion
     "bench.commands.params_cmds",  # params
     "bench.commands.arms_cmds",  # arms
