@@ -22,7 +22,7 @@ def sweep(
             "--ray",
             metavar="ADDRESS",
             help="run the flights as Ray tasks: 'local' starts Ray here, else a cluster's address "
-            "(needs the cluster extra: pip install .[cluster])",
+            "(needs the cluster extra: pip install .\\[cluster])",
         ),
     ] = None,
     out: Annotated[
@@ -31,8 +31,9 @@ def sweep(
 ) -> None:
     """Fly the hover grid (payload offsets x variants x seeds) with the companion in the loop.
 
-    Writes runs/<run>.json, results.csv (and .parquet with pyarrow) and figures/*.png into the
-    output folder; runs already there with the same flight settings are not flown again.
+    Into the output folder: runs/RUN.json, results.csv (and .parquet), figures/*.png.
+
+    Runs already there with the same flight settings are not flown again.
     """
     from bench.trials.sweep.grid import HoverGrid, load_grid
     from bench.trials.sweep.runner import run_sweep

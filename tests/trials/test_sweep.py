@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from bench.errors import UserError
 from bench.trials.sweep.grid import parse_grid
 from bench.trials.sweep.runner import run_sweep
 from bench.trials.sweep.table import COLUMNS, read_csv
@@ -163,3 +164,23 @@ def test_the_command_runs_a_spec_file(tiny: tuple[Path, list[str]], tmp_path: Pa
     assert done.returncode == 0, done.stderr
     assert f"{out}: 4 runs (0 flown now, 4 reused, 0 crashed)" in done.stdout
     assert "4 already done, 0 to fly" in done.stderr
+
+
+def test_without_the_extras_ray_is_one_line_and_the_figures_are_left_out(
+    tiny: tuple[Path, list[str]], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out, _ = tiny
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError, as without the extra
+    with pytest.raises(UserError, match=r"install the cluster extra: pip install \.\[cluster\]$") as err:
+        run_sweep(parse_grid(TINY), tmp_path, ray_address="local", progress=lambda _line: None)
+    assert err.value.field == "ray"
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    monkeypatch.delitem(sys.modules, "bench.trials.sweep.figures", raising=False)
+    work = tmp_path / "copy"
+    (work / "runs").mkdir(parents=True)
+    for p in (out / "runs").glob("*.json"):
+        (work / "runs" / p.name).write_bytes(p.read_bytes())
+    report = run_sweep(parse_grid(TINY), work, workers=1, progress=lambda _line: None)
+    assert report.figures == [] and not (work / "figures").exists()
+    assert report.figures_skipped == "no figures: install the plots extra: pip install .[plots]"
+    assert (work / "results.csv").exists()

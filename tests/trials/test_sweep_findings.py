@@ -105,7 +105,7 @@ def _rock(true_model: bool) -> tuple[float, float, float]:
 @pytest.mark.slow
 def test_at_20_cm_on_the_diagonal_the_x_rocks_from_its_model_not_from_thrust() -> None:
     tilt, f_lo, f_hi = _rock(true_model=False)
-    assert tilt > 8.0  # a limit cycle (docs/results.md: ~11 deg without noise, 17-18 deg with it)
+    assert tilt > 8.0  # a limit cycle (docs/results.md: 15 deg without noise, 17-18 deg with it)
     assert f_lo > 0.5 and f_hi < 0.8 * SPEC.rotor.max_thrust_n  # no rotor near 0 or its 20 N
     tilt_true, _, _ = _rock(true_model=True)
     assert tilt_true < 0.5  # the same X with the true model in the controller holds still

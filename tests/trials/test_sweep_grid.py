@@ -68,6 +68,7 @@ def test_the_settings_hash_follows_what_changes_a_run() -> None:
         ({"grasp": {"at_m": [0.0]}}, "grasp.at_m"),
         ({"grasp": {"enabled": "yes"}}, "grasp.enabled"),
         ({"name": ""}, "name"),
+        ({"name": "../elsewhere"}, "name"),
     ],
 )
 def test_bad_keys_are_named(doc: dict, field: str) -> None:

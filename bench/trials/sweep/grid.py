@@ -21,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -45,6 +46,8 @@ DIRECTIONS: dict[str, tuple[float, float]] = {
 CENTRE = "centre"
 MAX_DURATION_S = 3600.0
 MAX_SEED = 2**63 - 1
+#: a grid's name, which names its default output folder (sweep-<name>)
+NAME = re.compile(r"[A-Za-z0-9._-]{1,64}")
 
 
 @dataclass(frozen=True)
@@ -228,8 +231,8 @@ def parse_grid(doc: dict[str, Any]) -> HoverGrid:
         raise SpecError(f"{key}: unknown table or key (expected name, payload, runs, flight, grasp)", field=key)
     d = HoverGrid()
     name = doc.get("name", d.name)
-    if not isinstance(name, str) or not name:
-        raise SpecError(f"name: must be a non-empty string, got {name!r}", field="name")
+    if not isinstance(name, str) or not NAME.fullmatch(name):
+        raise SpecError(f"name: must be letters, digits, '.', '_' or '-' (a folder name), got {name!r}", field="name")
     payload = SpecTable(doc, "payload", {"mass_kg", "distances_m", "directions"})
     runs = SpecTable(doc, "runs", {"variants", "seeds"})
     mass_kg = payload.num("mass_kg", d.flight.payload_mass_kg, gt=0.0, le=10.0)
