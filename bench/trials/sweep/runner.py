@@ -128,7 +128,8 @@ def run_sweep(
             jobs.append((key.run_id, fly_hover, (key, grid.flight)))
     reused = len(records)
     progress(
-        f"sweep {grid.name}: {len(keys)} runs, {reused} already done, {len(jobs)} to fly"
+        f"sweep {grid.name}: {len(keys)} runs{' and the grasp flight' if grid.grasp.enabled else ''}, "
+        f"{reused + (grasp is not None)} already done, {len(jobs)} to fly"
         + (f" on Ray ({ray_address})" if ray_address else f" on {workers or os.cpu_count() or 1} worker(s)")
     )
     report = SweepReport(out, len(keys), 0, reused, 0, 0.0)
@@ -195,8 +196,8 @@ def _ray(jobs: list[Job], address: str | None, workers: int | None) -> Iterator[
     if started_here:
         options: dict[str, Any] = {"logging_level": logging.WARNING, "log_to_driver": False}
         try:
-            if address == "local":
-                ray.init(num_cpus=workers, include_dashboard=False, **options)
+            if address == "local":  # Ray's own spelling: a new local instance, whatever RAY_ADDRESS says
+                ray.init(address="local", num_cpus=workers, include_dashboard=False, **options)
             else:
                 ray.init(address=address, **options)
         except (ConnectionError, RuntimeError, ValueError) as exc:
