@@ -184,3 +184,21 @@ def test_without_the_extras_ray_is_one_line_and_the_figures_are_left_out(
     assert report.figures == [] and not (work / "figures").exists()
     assert report.figures_skipped == "no figures: install the plots extra: pip install .[plots]"
     assert (work / "results.csv").exists()
+
+
+def test_a_crash_is_an_outcome_with_no_hold(tmp_path: Path) -> None:
+    """1 kg at 30 cm on +x is beyond the fixed X's rear rotors' reach: it tips over at take-off."""
+    grid = parse_grid(
+        {
+            "payload": {"distances_m": [0.30], "directions": ["+x"]},
+            "runs": {"variants": ["fixed"], "seeds": [0]},
+            "flight": {"duration_s": 10.0, "hold_s": 4.0},
+            "grasp": {"enabled": False},
+        }
+    )
+    report = run_sweep(grid, tmp_path, workers=1, progress=lambda _line: None)
+    assert (report.total, report.flown, report.crashed) == (1, 1, 1)
+    [row] = read_csv(tmp_path / "results.csv")
+    assert row["outcome"] == "crashed" and "tilt" in row["crashed"] and row["crashed_at_s"] < 2.0
+    assert row["flight_time_min"] is None and row["pos_err_rms_3d_m"] is None
+    assert (tmp_path / "figures" / "flight_time.png").exists()

@@ -221,8 +221,9 @@ def plot_position_error(rows: Sequence[Row], grid: HoverGrid, path: Path) -> Pat
         ax_d.grid(alpha=0.3)
     axes[0][0].set_ylabel(f"RMS 3-D position error, last {grid.flight.hold_s:g} s (cm)")
     axes[1][0].set_ylabel("difference on the same seed (mm)")
-    axes[0][0].legend(fontsize=7, loc="upper left")
-    axes[1][0].legend(fontsize=7, loc="upper left")
+    for ax in (axes[0][0], axes[1][0]):
+        if ax.get_legend_handles_labels()[0]:  # one variant alone has no differences to show
+            ax.legend(fontsize=7, loc="upper left")
     return _save(fig, path)
 
 
