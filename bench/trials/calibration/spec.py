@@ -19,10 +19,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bench.checks import check_number
 from bench.devices.stand.base import LIMIT_RANGES, THROTTLE_MAX_US, THROTTLE_MIN_US, SafetyLimits
 from bench.errors import SpecError
-from bench.tomlspec import read_toml
+from bench.tomlspec import SpecTable, read_toml
 
 DIRECTIONS = ("up", "down", "up-down")
 #: the longest any one wait of a step may be (settle, average, cooldown, spin-down), stand seconds:
@@ -108,70 +107,6 @@ class SweepSpec:
         return d
 
 
-class _Table:
-    """Typed, range-checked reads from one TOML table; every error names ``table.key``."""
-
-    def __init__(self, doc: dict[str, Any], name: str, allowed: set[str]) -> None:
-        table = doc.get(name, {})
-        if not isinstance(table, dict):
-            raise SpecError(f"{name}: must be a table [{name}]", field=name)
-        unknown = set(table) - allowed
-        if unknown:
-            key = sorted(unknown)[0]
-            raise SpecError(
-                f"{name}.{key}: unknown key (expected one of {', '.join(sorted(allowed))})", field=f"{name}.{key}"
-            )
-        self.table, self.name = table, name
-
-    def has(self, key: str) -> bool:
-        return key in self.table
-
-    def num(
-        self,
-        key: str,
-        default: float | None = None,
-        *,
-        gt: float | None = None,
-        ge: float | None = None,
-        le: float | None = None,
-    ) -> float:
-        name = f"{self.name}.{key}"
-        value = self.table.get(key, default)
-        if value is None:
-            raise SpecError(f"{name}: missing", field=name)
-        return check_number(name, value, gt=gt, ge=ge, le=le, error=SpecError)
-
-    def integer(self, key: str, default: int, *, ge: int, le: int) -> int:
-        name = f"{self.name}.{key}"
-        value = self.table.get(key, default)
-        if isinstance(value, bool) or not isinstance(value, int) or not ge <= value <= le:
-            raise SpecError(f"{name}: must be an integer in [{ge}, {le}], got {value!r}", field=name)
-        return value
-
-    def flag(self, key: str, default: bool) -> bool:
-        value = self.table.get(key, default)
-        if not isinstance(value, bool):
-            raise SpecError(f"{self.name}.{key}: must be true or false, got {value!r}", field=f"{self.name}.{key}")
-        return value
-
-    def choice(self, key: str, default: str, choices: tuple[str, ...]) -> str:
-        value = self.table.get(key, default)
-        if value not in choices:
-            raise SpecError(
-                f"{self.name}.{key}: must be one of {', '.join(choices)}, got {value!r}", field=f"{self.name}.{key}"
-            )
-        return str(value)
-
-    def levels(self, key: str) -> tuple[float, ...]:
-        name = f"{self.name}.{key}"
-        value = self.table.get(key)
-        if not isinstance(value, list) or not value:
-            raise SpecError(f"{name}: must be a non-empty list of throttle values (us)", field=name)
-        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value):
-            raise SpecError(f"{name}: must hold finite numbers, got {value!r}", field=name)
-        return tuple(float(v) for v in value)
-
-
 def _throttle_ok(value: float, name: str, limits: SafetyLimits) -> None:
     if not THROTTLE_MIN_US <= value <= limits.throttle_us_max:
         raise SpecError(
@@ -191,7 +126,7 @@ def _limits(doc: dict[str, Any]) -> tuple[SafetyLimits, float]:
         "throttle_us_max",
         "watchdog_s",
     }
-    t = _Table(doc, "limits", names)
+    t = SpecTable(doc, "limits", names)
     d = SafetyLimits()
     # each value a finite number here; its hard range (LIMIT_RANGES) is SafetyLimits' own check
     limits = SafetyLimits(**{f: t.num(f, getattr(d, f)) for f in sorted(names - {"watchdog_s"})})
@@ -208,14 +143,14 @@ def parse_sweep_spec(doc: dict[str, Any], source_text: str = "") -> SweepSpec:
     if not isinstance(name, str) or not name:
         raise SpecError(f"name: must be a non-empty string, got {name!r}", field="name")
     limits, watchdog_s = _limits(doc)
-    stream = _Table(doc, "stream", {"rate_hz"})
-    timing = _Table(
+    stream = SpecTable(doc, "stream", {"rate_hz"})
+    timing = SpecTable(
         doc, "timing", {"slew_us_per_s", "settle_s", "average_s", "max_settle_s", "cooldown_s", "cooldown_throttle_us"}
     )
-    tare = _Table(doc, "tare", {"initial", "between_steps", "spin_down_s"})
-    plateau = _Table(doc, "plateau", {"max_thrust_std_n", "max_thrust_std_rel"})
-    fit = _Table(doc, "fit", {"min_thrust_n"})
-    steps = _Table(doc, "steps", {"throttle_us", "start_us", "stop_us", "step_us", "direction", "repeats"})
+    tare = SpecTable(doc, "tare", {"initial", "between_steps", "spin_down_s"})
+    plateau = SpecTable(doc, "plateau", {"max_thrust_std_n", "max_thrust_std_rel"})
+    fit = SpecTable(doc, "fit", {"min_thrust_n"})
+    steps = SpecTable(doc, "steps", {"throttle_us", "start_us", "stop_us", "step_us", "direction", "repeats"})
 
     mode = "ramp" if "ramp" in doc else "steps"
     if mode == "ramp" and "steps" in doc:
@@ -251,7 +186,7 @@ def parse_sweep_spec(doc: dict[str, Any], source_text: str = "") -> SweepSpec:
         direction = steps.choice("direction", "up", DIRECTIONS)
         repeats = steps.integer("repeats", 1, ge=1, le=100)
     else:
-        r = _Table(doc, "ramp", {"start_us", "stop_us", "rate_us_per_s", "bin_us", "direction", "repeats"})
+        r = SpecTable(doc, "ramp", {"start_us", "stop_us", "rate_us_per_s", "bin_us", "direction", "repeats"})
         ramp = RampSpec(
             r.num("start_us"), r.num("stop_us"), r.num("rate_us_per_s", gt=0, le=1000), r.num("bin_us", 25.0, gt=0)
         )
