@@ -392,6 +392,13 @@ CORPUS: list[Case] = [
     C("companion --mode fixed --vehicle udpin:127.0.0.1:14541", "write udpin://"),
     C("companion --arms {bad}/missing", "missing"),
     C("companion --mode fixed --record {bad}/adir", "adir"),
+    # sweep (refused before any flight or output folder)
+    C("sweep {bad}/missing.toml -o out", "missing.toml", "cannot read", absent=("out",)),
+    C("sweep {bad}/random.bin -o out", "not UTF-8", absent=("out",)),
+    C("sweep {bad}/vehicle_truncated.toml -o out", "not valid TOML", absent=("out",)),
+    C("sweep --workers 0 -o out", "--workers", absent=("out",)),
+    C("sweep --workers abc -o out", "--workers", absent=("out",)),
+    C("sweep -o {bad}/afile", "afile"),
     # showcase
     C("showcase --out {bad}/afile", "not a folder"),
     # replay
