@@ -28,6 +28,13 @@ JsonOpt = Annotated[bool, typer.Option("--json", help="print the summary as JSON
 ConnectOpt = Annotated[
     str | None, typer.Option(help="fly a real vehicle or an outside simulator, e.g. udpin://0.0.0.0:14540")
 ]
+ArmsOpt = Annotated[
+    str | None,
+    typer.Option(help="with --connect: run the companion here on these arm servos (e.g. serial:///dev/ttyUSB0)"),
+]
+CompanionLinkOpt = Annotated[
+    str | None, typer.Option(help="with --arms: the companion's own MAVLink link [default: udpin://0.0.0.0:14541]")
+]
 #: exit status of a trial that ended early for a safety reason (2 is bad input)
 EXIT_ABORTED = 3
 
@@ -43,6 +50,8 @@ def _run(
     record: Path | None,
     as_json: bool,
     connect: str | None,
+    arms: str | None = None,
+    companion_link: str | None = None,
 ) -> None:
     from bench.trials.spec import load_trial_spec
     from bench.trials.trial import run_trial
@@ -55,16 +64,29 @@ def _run(
         "flight.hover_s": duration,
     }
     spec = load_trial_spec(spec_path, kind=kind, overrides=overrides)
-    if connect is not None:
-        from bench.devices.uri import MAVLINK_SCHEMES, parse
+    from bench.devices.uri import MAVLINK_SCHEMES, parse
 
+    if connect is not None:
         parse(connect, allowed=MAVLINK_SCHEMES)  # a bad URL is one line before anything is created
+    if (arms is not None or companion_link is not None) and connect is None:
+        raise UserError("--arms and --companion-link go with --connect (the simulated bench has its own)", field="arms")
+    if arms is not None:
+        parse(arms, allowed=("serial", "sim"))
+    if companion_link is not None:
+        parse(companion_link, allowed=MAVLINK_SCHEMES)
     out = record or Path(f"trial-{kind}-{time.strftime('%Y%m%d-%H%M%S')}.mcap")
     if out.exists() and out.is_dir():
         raise UserError(f"--record {out}: is a directory", field="record")
     if not out.parent.is_dir():
         raise UserError(f"cannot create recording {out}: No such file or directory", field="record")
-    summary = run_trial(spec, out, connect=connect, progress=lambda line: typer.echo(line, err=True))
+    summary = run_trial(
+        spec,
+        out,
+        connect=connect,
+        arms=arms,
+        companion_link=companion_link,
+        progress=lambda line: typer.echo(line, err=True),
+    )
     if as_json:
         typer.echo(json.dumps(summary, indent=2, allow_nan=False, default=_finite))
     else:
@@ -131,9 +153,13 @@ def trial_hover(
     record: RecordOpt = None,
     as_json: JsonOpt = False,
     connect: ConnectOpt = None,
+    arms: ArmsOpt = None,
+    companion_link: CompanionLinkOpt = None,
 ) -> None:
     """Take off, hold the setpoint for the given time with the payload mounted, land."""
-    _run("hover", spec, vehicle, payload_mass, payload_at, duration, seed, record, as_json, connect)
+    _run(
+        "hover", spec, vehicle, payload_mass, payload_at, duration, seed, record, as_json, connect, arms, companion_link
+    )
 
 
 @trial_app.command("grasp")
@@ -146,9 +172,11 @@ def trial_grasp(
     record: RecordOpt = None,
     as_json: JsonOpt = False,
     connect: ConnectOpt = None,
+    arms: ArmsOpt = None,
+    companion_link: CompanionLinkOpt = None,
 ) -> None:
     """Hover, grab the object with the gripper (DO_GRIPPER), carry it, release it, land."""
-    _run("grasp", spec, vehicle, payload_mass, payload_at, None, seed, record, as_json, connect)
+    _run("grasp", spec, vehicle, payload_mass, payload_at, None, seed, record, as_json, connect, arms, companion_link)
 
 
 def register(app: typer.Typer) -> None:

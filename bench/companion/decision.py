@@ -136,6 +136,7 @@ class Companion:
         self.faulted_arms: tuple[int, ...] = ()
         self.link_ok = True
         self.airborne = False
+        self.last_flight: FlightSample | None = None
         #: the last good estimate, and the one the current morphology was chosen for
         self.last_good: WindowEstimate | None = None
         self.basis: WindowEstimate | None = None
@@ -153,6 +154,7 @@ class Companion:
     # --- inputs --------------------------------------------------------------------------------
     def on_flight(self, sample: FlightSample) -> None:
         self.airborne = sample.airborne
+        self.last_flight = sample
         if self.mode == "fixed":  # no servos: the arms are the X configuration, always still
             x = tuple(float(t) for t in X_CONFIG_RAD)
             self.estimator.on_arms(ArmsSample(sample.time_s, (x[0], x[1], x[2], x[3]), False))

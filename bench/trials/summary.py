@@ -4,7 +4,8 @@ The MAVSDK trials (``bench trial``) and the lockstep sweep (``bench sweep``) bot
 :class:`HoldSamples` and call :func:`hold_summary`, so a figure means the same in both:
 
 * ``position_error_rms_m`` / ``position_error_max_m``: per axis (x, y, z NED), true position minus
-  the setpoint, over the hold;
+  the setpoint, over the hold (on a real vehicle: its own position estimate);
+* (the thrust figures are None where the thrusts are not known)
 * ``thrust_spread``: max / min of the four mean rotor thrusts over the hold (1 = equal thrusts);
 * ``mean_power_w``: rotor electrical power P = gamma f^1.5 per rotor (eq 3), summed, averaged
   over the hold (the instantaneous thrusts, so manoeuvring costs what it costs);
@@ -49,12 +50,14 @@ class HoldSamples:
         self,
         true_pos_ned_m: Any,
         setpoint_ned_m: Any,
-        rotor_thrust_n: Any,
+        rotor_thrust_n: Any | None,
         theta_rad: Any,
     ) -> None:
+        """One instant; ``rotor_thrust_n`` None where the thrusts are not known (no thrust figures then)."""
         self.true_pos_ned_m.append(_vec3(true_pos_ned_m))
         self.setpoint_ned_m.append(_vec3(setpoint_ned_m))
-        self.rotor_thrust_n.append(tuple(float(v) for v in rotor_thrust_n))
+        if rotor_thrust_n is not None:
+            self.rotor_thrust_n.append(tuple(float(v) for v in rotor_thrust_n))
         self.theta_rad.append(tuple(float(v) for v in theta_rad))
 
 
@@ -72,22 +75,26 @@ def hold_summary(spec: VehicleSpec, s: HoldSamples) -> dict[str, Any]:
     if not s.true_pos_ned_m:
         raise ValueError("no samples over the hold")
     err = np.asarray(s.true_pos_ned_m) - np.asarray(s.setpoint_ned_m)
-    f = np.asarray(s.rotor_thrust_n)
-    mean_f = f.mean(axis=0)
-    power = power_w(f, spec.rotor.gamma_w_per_n1_5).sum(axis=1)  # eq (3) per rotor, summed
-    mean_power = float(power.mean())
     out: dict[str, Any] = {
         "samples": len(s.true_pos_ned_m),
         "position_error_rms_m": _axes(np.sqrt((err**2).mean(axis=0))),
         "position_error_max_m": _axes(np.abs(err).max(axis=0)),
-        "thrust_n": [float(v) for v in mean_f],
-        "thrust_spread": float(mean_f.max() / mean_f.min()) if mean_f.min() > 0 else math.inf,
-        "mean_power_w": mean_power,
-        "flight_time_min": float(flight_time_min(spec, mean_power)),
+        "thrust_n": None,
+        "thrust_spread": None,
+        "mean_power_w": None,
+        "flight_time_min": None,
         "theta_deg": [math.degrees(float(v)) for v in np.asarray(s.theta_rad).mean(axis=0)],
         "mass_error_rel": None,
         "cog_error_m": None,
     }
+    if s.rotor_thrust_n:
+        f = np.asarray(s.rotor_thrust_n)
+        mean_f = f.mean(axis=0)
+        mean_power = float(power_w(f, spec.rotor.gamma_w_per_n1_5).sum(axis=1).mean())  # eq (3) per rotor, summed
+        out["thrust_n"] = [float(v) for v in mean_f]
+        out["thrust_spread"] = float(mean_f.max() / mean_f.min()) if mean_f.min() > 0 else math.inf
+        out["mean_power_w"] = mean_power
+        out["flight_time_min"] = float(flight_time_min(spec, mean_power))
     if s.true_mass_kg is not None and s.est_mass_kg is not None:
         out["mass_error_rel"] = (s.est_mass_kg - s.true_mass_kg) / s.true_mass_kg
     if s.true_cog_xy_m is not None and s.est_cog_xy_m is not None:

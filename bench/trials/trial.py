@@ -7,11 +7,12 @@ own MAVLink endpoint), flown through MAVSDK (:class:`~bench.devices.vehicle.hw.V
 ``arms`` if given; else a companion is expected to run on the vehicle).
 
 A monitor samples the flight at :data:`MONITOR_HZ`: the hold's figures (:mod:`bench.trials.summary`,
-from the simulator's truth when there is one, else from the vehicle's telemetry), progress lines,
+from the simulator's truth; on a real vehicle the summary has none), progress lines,
 and the abort conditions: a crash, a tilt beyond ``limits.max_tilt_deg``, a servo fault or a lost
-link reported by the companion, a diverging estimate, the geofence (the vehicle link refuses the
-setpoint), a lost MAVLink link, Ctrl-C. An abort lands the vehicle (the link's flight guard), keeps
-the recording complete, and puts the reason in the summary's ``aborted``.
+link reported by the companion, a diverging estimate, the geofence (a setpoint beyond it is refused
+by the vehicle link; a drift beyond it aborts), a lost MAVLink link, Ctrl-C. An abort lands the
+vehicle (the link's flight guard), keeps the recording complete, and puts the reason in the
+summary's ``aborted``.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from bench.connect import open_vehicle, sim_link
 from bench.devices.uri import free_udp_port
 from bench.devices.vehicle.base import FlightLimits, Vehicle
 from bench.errors import BenchError
+from bench.model.geometry import X_CONFIG_RAD
 from bench.sim.attached import DxlBusDevice
 from bench.sim.sitl import Sitl, SitlConfig
 from bench.telemetry.recorder import Recorder
@@ -44,6 +46,8 @@ from bench.trials.summary import HoldSamples, hold_summary
 from bench.vehicles import load_vehicle
 
 MONITOR_HZ = 20.0
+#: the companion's own MAVLink link when it runs here beside a real vehicle (``--arms``)
+DEFAULT_COMPANION_LINK = "udpin://0.0.0.0:14541"
 PROGRESS_PERIOD_S = 1.0
 #: a usable estimate within this of the phase's final one counts as settled
 SETTLED_REL = 0.03
@@ -165,6 +169,9 @@ async def _monitor(
             f.theta_log.append((now, tuple(state.theta_meas_rad)))
             if state.crashed is not None:
                 abort(f"crashed: {state.crashed}")
+            home = state.home_pos_ned_m
+            if math.hypot(state.pos_ned_m[0] - home[0], state.pos_ned_m[1] - home[1]) > spec.geofence_m:
+                abort(f"outside the geofence: more than limits.geofence_m {spec.geofence_m:g} m from home")
             roll, pitch, _ = state.euler_rad
             if math.acos(min(1.0, math.cos(roll) * math.cos(pitch))) > tilt_max and f.phase != "landed":
                 abort(f"tilt beyond limits.max_tilt_deg {spec.max_tilt_deg:g} deg")
@@ -172,6 +179,12 @@ async def _monitor(
                 f.hold.add(state.true_pos_ned_m, spec.hover_ned_m, state.rotor_thrust_n, state.theta_meas_rad)
                 f.hold.true_mass_kg = state.mass_kg
                 f.hold.true_cog_xy_m = (state.cog_body_m[0], state.cog_body_m[1])
+        elif f.phase == "hold":  # a real vehicle: its own position estimate; thrusts from the companion
+            with contextlib.suppress(BenchError):
+                sample = await src.vehicle.position(timeout_s=0.5)
+                flight = companion.last_flight if companion is not None else None
+                theta = companion.theta_meas_rad if companion is not None else X_CONFIG_RAD
+                f.hold.add(sample.pos_ned_m, spec.hover_ned_m, flight.rotor_thrust_n if flight else None, theta)
         if companion is not None:
             if companion.faulted_arms and spec.variant.companion == "adaptive":
                 abort(f"servo fault on arm {', '.join(str(a) for a in companion.faulted_arms)}")
@@ -218,8 +231,12 @@ def run_trial(
     arms: str | None = None,
     progress: Progress | None = None,
     on_phase: Callable[[str, Sources], None] | None = None,
+    companion_link: str | None = None,
 ) -> dict[str, Any]:
     """Fly ``spec``, record to ``record``; the summary (``aborted`` set if it ended early).
+
+    With ``connect`` and ``arms`` the companion runs in this process on ``companion_link`` (its own
+    MAVLink connection to the vehicle, default :data:`DEFAULT_COMPANION_LINK`) and the arm servos.
 
     ``on_phase(phase, sources)`` is called by the monitor when the phase changes (tests use it to
     make a device fail mid-flight through the simulator's own fault hooks).
@@ -227,7 +244,8 @@ def run_trial(
     f = _Flight(spec)
     companions: list[Companion] = []
     with flight_recorder(record, {"trial": spec.kind, **spec.to_dict()}) as rec:
-        asyncio.run(_run(f, rec, connect, arms, progress, companions, on_phase))
+        link = companion_link or DEFAULT_COMPANION_LINK
+        asyncio.run(_run(f, rec, connect, arms, progress, companions, on_phase, link))
     return _summary(f, record, companions[0] if companions else None)
 
 
@@ -239,6 +257,7 @@ async def _run(
     progress: Progress | None,
     companions: list[Companion],
     on_phase: Callable[[str, Sources], None] | None = None,
+    companion_link: str = "",
 ) -> None:
     script = asyncio.current_task()
     assert script is not None
@@ -251,7 +270,7 @@ async def _run(
                 progress(f"aborting: {reason}; landing")
             flight.cancel(reason)
 
-    async with _bench(f, rec, connect, arms) as src:
+    async with _bench(f, rec, connect, arms, companion_link) as src:
         if src.shell is not None:
             companions.append(src.shell.companion)
         fly = _hover if f.spec.kind == "hover" else _grasp
@@ -277,15 +296,19 @@ async def _run(
 
 
 @contextlib.asynccontextmanager
-async def _bench(f: _Flight, rec: Recorder, connect: str | None, arms: str | None) -> AsyncIterator[Sources]:
+async def _bench(
+    f: _Flight, rec: Recorder, connect: str | None, arms: str | None, companion_link: str = DEFAULT_COMPANION_LINK
+) -> AsyncIterator[Sources]:
     spec = f.spec
     limits = FlightLimits(max_altitude_m=spec.max_altitude_m, max_horizontal_m=spec.geofence_m)
     if connect is not None:
         async with open_vehicle(connect, recorder=rec, limits=limits) as vehicle:
-            if arms is None:
+            if arms is None:  # a companion runs on the vehicle (bench companion), or none
                 yield Sources(None, None, vehicle)
                 return
-            raise TrialAborted("--arms with --connect: run `bench companion` on the vehicle instead")
+            async with running_companion(companion_link, arms, spec.variant.companion, rec) as shell:
+                yield Sources(None, shell, vehicle)
+            return
     v = spec.variant
     with tempfile.TemporaryDirectory(prefix="bench-dxl-") as tmp:
         devices: list[Any] = [SnapshotDevice(rec)]

@@ -9,6 +9,7 @@ analysis t_morph/t_X ~ 1 + 3/4 (r_c/R)^2 gives ~4 %), and the simulator's truth 
 from __future__ import annotations
 
 import dataclasses
+import json
 import signal
 import subprocess
 import sys
@@ -152,3 +153,52 @@ def test_link_loss_mid_hover_aborts_and_keeps_the_recording(tmp_path):
     out = run_trial(spec, tmp_path / "link.mcap", on_phase=cut_the_link)
     assert out["aborted"] == "MAVLink link lost: no telemetry for 3 s"
     assert _complete(tmp_path / "link.mcap")
+
+
+@pytest.mark.timeout(240)
+def test_a_trial_flies_an_outside_simulator_with_the_companion_on_its_servos(tmp_path):
+    """``--connect`` (and ``--arms``): the vehicle is `bench sim` in its own process, as a real one would be."""
+    from bench.devices.uri import free_udp_port
+    from bench.trials.trial import TWIN_BUS_OPTIONS
+
+    p_script, p_companion, dxl = free_udp_port(), free_udp_port(), tmp_path / "dxl"
+    sim_args = ["sim", "--payload-mass", "1", "--payload-at", "0", "0.15", "--seed", "6", "--dxl-link", str(dxl)]
+    links = ["--mavlink", f"udpout://127.0.0.1:{p_script}", "--mavlink", f"udpout://127.0.0.1:{p_companion}"]
+    sim = subprocess.Popen(
+        [sys.executable, "-m", "bench.cli", *sim_args, *links],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert sim.stdout is not None and sim.stdout.readline().startswith("sim ready")
+        record = tmp_path / "outside.mcap"
+        trial = ["trial", "hover", "trials/hover_offset.toml", "--duration", "20", "--json", "-o", str(record)]
+        outside = ["--connect", f"udpin://127.0.0.1:{p_script}", "--arms", f"serial://{dxl}?{TWIN_BUS_OPTIONS}"]
+        run = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "bench.cli",
+                *trial,
+                *outside,
+                "--companion-link",
+                f"udpin://127.0.0.1:{p_companion}",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=180,
+        )
+    finally:
+        sim.send_signal(signal.SIGTERM)
+        sim.communicate(timeout=20)
+    assert run.returncode == 0, run.stderr[-2000:]
+    summary = json.loads(run.stdout)
+    assert summary["aborted"] is None and summary["samples"] > 50
+    assert max(summary["position_error_rms_m"].values()) < 0.1  # the vehicle's own estimate of its error
+    # the companion morphed for the payload it estimated: near-equal commanded thrusts (the commands, not the
+    # truth: they also carry each simulated rotor's few-% thrust error; the fixed X would be ~1.95)
+    assert summary["thrust_spread"] < 1.1
+    assert summary["mass_error_rel"] is None  # no truth on a real vehicle
+    topics = open_recording(record).summary().topics
+    assert topics["/companion/estimate"].count > 0 and topics["/companion/params"].count > 0
