@@ -380,6 +380,8 @@ CORPUS: list[Case] = [
     C("trial hover -o x.mcap --duration -1", "flight.hover_s", absent=("x.mcap",)),
     C("trial hover -o x.mcap --vehicle blimp", "vehicle must be one of", absent=("x.mcap",)),
     C("trial grasp -o x.mcap --connect udpin:127.0.0.1:14540", "udpin://", absent=("x.mcap",)),
+    C("trial hover -o x.mcap --arms serial:///tmp/x", "go with --connect", absent=("x.mcap",)),
+    C("trial hover -o x.mcap --connect udpin://127.0.0.1:1 --arms bogus://x", "unknown scheme", absent=("x.mcap",)),
     C("trial grasp -o x.mcap --seed -5", "seed", absent=("x.mcap",)),
     C("trial grasp -o {bad}/adir", "adir"),
     C("trial grasp --seed abc -o x.mcap", "--seed", absent=("x.mcap",)),
