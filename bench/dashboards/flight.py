@@ -281,6 +281,15 @@ def _rotor_thrust(run: Run, out: Conversion) -> tuple[Times, FloatArray, bool]:
     return times, thrust, True
 
 
+def _usable_estimates(times: Times, msgs: Sequence[m.MassEstimate]) -> tuple[Times, list[m.MassEstimate]]:
+    """The estimates the companion marked confident and valid; a recording from before it marked them
+    (no ``samples`` on any message) is kept whole."""
+    if not any(msg.samples for msg in msgs):
+        return times, list(msgs)
+    keep = np.array([msg.confident and msg.valid for msg in msgs], dtype=bool)
+    return times.take(keep), [msg for msg, k in zip(msgs, keep, strict=True) if k]
+
+
 def _mass_properties(run: Run, s: RunStyle, out: Conversion) -> None:
     """Mass and CoG, truth and estimate, as series and as markers on the vehicle; the payload box."""
     side_m = run.vehicle.payload.cube_side_m
@@ -293,9 +302,11 @@ def _mass_properties(run: Run, s: RunStyle, out: Conversion) -> None:
         if not run.has(topic):
             _missing(out, topic, f"the {what} of mass, CoG and payload is")
             continue
-        times = run.times(topic)
+        times, msgs = run.times(topic), run.messages(topic, m.MassEstimate)
+        if what == "estimate":  # the companion's own verdict: plot what it could act on
+            times, msgs = _usable_estimates(times, msgs)
         table = _table(
-            run.messages(topic, m.MassEstimate),
+            msgs,
             "mass_kg",
             *_xyz("cog_body_m"),
             "payload_mass_kg",

@@ -49,8 +49,6 @@ ONE_ROW_PER_MESSAGE = {
     L.MASS_TRUTH: ("/sim/truth", "Scalars:scalars"),
     L.COG_XY_TRUTH: ("/sim/truth", "Scalars:scalars"),
     L.COG_TRUTH: ("/sim/truth", "Points3D:positions"),
-    L.MASS_ESTIMATE: ("/companion/estimate", "Scalars:scalars"),
-    L.COG_ESTIMATE: ("/companion/estimate", "Points3D:positions"),
     L.POSITION_ERROR: ("/vehicle/controller", "Scalars:scalars"),
     L.SETPOINT: ("/vehicle/setpoint", "Points3D:positions"),
     L.FLIGHT_MODE: ("/vehicle/mode", "StateChange:state"),
@@ -197,6 +195,21 @@ def test_sample_counts_and_timelines_match_the_mcap(name: str, shipped: Shipped)
         assert [s for _, s in times] == sorted(expected_sample_ns(figures, topic)), f"{entity}: sample times"
         checked += 1
     assert checked >= (6 if name == "stand_sweep.mcap" else 12)
+
+
+@pytest.mark.parametrize("name", ["hover.mcap", "grasp_drop.mcap"])
+def test_the_estimate_series_holds_what_the_companion_could_act_on(name: str, shipped: Shipped) -> None:
+    """The companion marks each estimate confident and valid or not; the dashboard plots the usable ones."""
+    _, entities = shipped[name]
+    usable_log_ns = []
+    with open(RECORDINGS / name, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, _, message, decoded in reader.iter_decoded_messages(topics=["/companion/estimate"]):
+            if decoded.confident and decoded.valid:
+                usable_log_ns.append(message.log_time)
+    assert usable_log_ns
+    for entity, column in ((L.MASS_ESTIMATE, "Scalars:scalars"), (L.COG_ESTIMATE, "Points3D:positions")):
+        assert sorted(t for t, _ in entities[entity].times[column]) == sorted(usable_log_ns), entity
 
 
 def test_sample_time_comes_from_the_messages_not_the_log(shipped: Shipped) -> None:
