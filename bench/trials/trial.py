@@ -77,6 +77,8 @@ class _Flight:
     aborted: str | None = None
     events: list[dict[str, Any]] = field(default_factory=list)
     theta_log: list[tuple[float, tuple[float, ...]]] = field(default_factory=list)
+    #: the flight link's telemetry stopped (set before the abort)
+    link_lost: bool = False
     started_s: float = field(default_factory=time.monotonic)
 
 
@@ -84,7 +86,7 @@ class _Flight:
 async def _hover(v: Vehicle, f: _Flight) -> None:
     spec = f.spec
     await v.wait_healthy()
-    async with v.flight_guard(land_timeout_s=LAND_TIMEOUT_S):
+    async with _guard(v, f):
         await _climb(v, f)
         f.phase = "hold (settling)"
         await v.sleep(spec.settle_hold_s)
@@ -99,7 +101,7 @@ async def _hover(v: Vehicle, f: _Flight) -> None:
 async def _grasp(v: Vehicle, f: _Flight) -> None:
     spec = f.spec
     await v.wait_healthy()
-    async with v.flight_guard(land_timeout_s=LAND_TIMEOUT_S):
+    async with _guard(v, f):
         await _climb(v, f)
         f.phase = "hover before the grab"
         await v.sleep(spec.settle_s)
@@ -118,6 +120,20 @@ async def _grasp(v: Vehicle, f: _Flight) -> None:
         await v.stop_offboard()
         await v.land()
     f.phase = "landed"
+
+
+@contextlib.asynccontextmanager
+async def _guard(v: Vehicle, f: _Flight) -> AsyncIterator[None]:
+    """The vehicle link's flight guard (land on any error, else cut the motors), except after the
+    flight link was lost: nothing can be commanded over it then (a command would only block on the
+    dead link), and the autopilot's own failsafe (PX4's offboard and data-link loss) takes over."""
+    try:
+        yield
+    except BaseException:
+        if f.link_lost:
+            raise
+        async with v.flight_guard(land_timeout_s=LAND_TIMEOUT_S):
+            raise
 
 
 async def _climb(v: Vehicle, f: _Flight) -> None:
@@ -208,6 +224,7 @@ async def _watch_link(f: _Flight, vehicle: Vehicle, abort: Callable[[str], None]
             await vehicle.position(timeout_s=LINK_LOST_S)
         except BenchError:
             if f.phase not in ("connecting", "landing", "landed"):
+                f.link_lost = True
                 abort(f"MAVLink link lost: no telemetry for {LINK_LOST_S:g} s")
                 return
         await asyncio.sleep(0.5)
