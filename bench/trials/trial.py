@@ -11,8 +11,8 @@ from the simulator's truth; on a real vehicle the summary has none), progress li
 and the abort conditions: a crash, a tilt beyond ``limits.max_tilt_deg``, a servo fault or a lost
 link reported by the companion, a diverging estimate, the geofence (a setpoint beyond it is refused
 by the vehicle link; a drift beyond it aborts), a lost MAVLink link, Ctrl-C. An abort lands the
-vehicle (the link's flight guard), keeps the recording complete, and puts the reason in the
-summary's ``aborted``.
+vehicle (the link's flight guard; after a lost flight link nothing is commanded and the autopilot's
+own failsafe acts), keeps the recording complete, and puts the reason in the summary's ``aborted``.
 """
 
 from __future__ import annotations
