@@ -119,7 +119,7 @@ def _table(summary: dict[str, Any]) -> None:
         ("flight time", _num(summary.get("flight_time_min"), "{:.1f} min")),
         ("arms", "/".join(f"{t:.1f}" for t in summary.get("theta_deg", [])) + " deg"),
         ("mass estimate error", _num(summary.get("mass_error_rel"), "{:+.1%}")),
-        ("CoG estimate error", _num(summary.get("cog_error_m"), "{:.1f} m", scale=1.0)),
+        ("CoG estimate error", _num(summary.get("cog_error_m"), "{:.1f} mm", scale=1000.0)),
         ("recording", summary["recording"]),
     ]
     for event in summary.get("events", []):
@@ -135,11 +135,7 @@ def _event_text(e: dict[str, Any]) -> str:
 
 
 def _num(value: Any, fmt: str, scale: float = 1.0) -> str:
-    if value is None:
-        return "-"
-    if fmt.endswith(" m"):
-        return f"{1000 * value:.1f} mm"
-    return fmt.format(value * scale)
+    return "-" if value is None else fmt.format(value * scale)
 
 
 @trial_app.command("hover")

@@ -22,7 +22,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from bench.companion.samples import FlightSample
+from bench.companion.samples import FlightSample, thrust_from_outputs
 from bench.devices.vehicle import param_codec
 from bench.devices.vehicle.mavlink_dialect import mavlink
 from bench.devices.vehicle.param_client import AUTOPILOT_COMPONENT, open_connection
@@ -142,11 +142,9 @@ class CompanionLink:
         att, pos = self._attitude, self._position
         if att is None or pos is None or len(self.thrust_full_n) != 4:
             return None
-        u = [float(v) for v in msg.actuator[:4]]
-        f = [ct * min(max(x, 0.0), 1.0) ** 2 for x, ct in zip(u, self.thrust_full_n, strict=True)]
         return FlightSample(
             time_s=self._clock(),
-            rotor_thrust_n=(f[0], f[1], f[2], f[3]),
+            rotor_thrust_n=thrust_from_outputs([float(v) for v in msg.actuator[:4]], self.thrust_full_n),
             roll_rad=float(att.roll),
             pitch_rad=float(att.pitch),
             rates_body_rad_s=(float(att.rollspeed), float(att.pitchspeed), float(att.yawspeed)),

@@ -13,28 +13,13 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from bench.companion.decision import Companion, Step
-from bench.companion.records import (
-    ESTIMATE_TOPIC,
-    LOG_TOPIC,
-    MORPHOLOGY_TOPIC,
-    PARAMS_TOPIC,
-    decision_message,
-    estimate_message,
-    log_message,
-    param_message,
-)
-from bench.companion.samples import ArmsSample, FlightSample
+from bench.companion.records import LOG_TOPIC, log_message, step_messages
+from bench.companion.samples import ArmsSample, FlightSample, thrust_from_outputs
 from bench.telemetry.recorder import Recorder
 
 if TYPE_CHECKING:
     from bench.sim.vehicle.snapshot import VehicleSnapshot
     from bench.sim.vehicle.vehicle import SimVehicle
-
-
-def thrust_from_outputs(outputs: tuple[float, ...], ct_n: tuple[float, ...]) -> tuple[float, float, float, float]:
-    """Rotor thrust from PX4's normalised outputs: f_i = CA_ROTORi_CT u_i^2 (N)."""
-    f = [ct * min(max(u, 0.0), 1.0) ** 2 for u, ct in zip(outputs, ct_n, strict=False)]
-    return (f[0], f[1], f[2], f[3])
 
 
 def flight_sample(state: VehicleSnapshot, ct_n: tuple[float, ...]) -> FlightSample:
@@ -106,11 +91,7 @@ class LockstepCompanion:
     def _record(self, step: Step, t_ns: int) -> None:
         rec = self.recorder
         assert rec is not None
-        if step.estimate is not None:
-            rec.write(ESTIMATE_TOPIC, estimate_message(step.estimate, t_ns), t_ns)
-        if step.decision is not None:
-            rec.write(MORPHOLOGY_TOPIC, decision_message(step.decision, t_ns), t_ns)
-        for name, value in (step.push or {}).items():
-            rec.write(PARAMS_TOPIC, param_message(name, value, "ok", t_ns), t_ns)
+        for topic, msg in step_messages(step, t_ns, "ok"):  # applied at once: no echo to wait for
+            rec.write(topic, msg, t_ns)
         for text in step.log:
             rec.write(LOG_TOPIC, log_message(text, t_ns), t_ns)

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import math
 
-from bench.companion.decision import Decision
+from google.protobuf.message import Message
+
+from bench.companion.decision import Decision, Step
 from bench.companion.estimator import WindowEstimate
 from bench.telemetry import messages as m
 
@@ -65,6 +67,19 @@ def param_message(name: str, value: float, result: str, t_ns: int) -> m.VehicleC
     msg = m.VehicleCommand(name="set_param", args=[value], text=name, result=result)
     msg.timestamp.FromNanoseconds(t_ns)
     return msg
+
+
+def step_messages(step: Step, t_ns: int, push_result: str) -> list[tuple[str, Message]]:
+    """What one :class:`Step` records on the companion's topics: its estimate, its decision and each
+    parameter it pushes (with ``push_result``: "sent" when an echo will follow, "ok" when applied)."""
+    out: list[tuple[str, Message]] = []
+    if step.estimate is not None:
+        out.append((ESTIMATE_TOPIC, estimate_message(step.estimate, t_ns)))
+    if step.decision is not None:
+        out.append((MORPHOLOGY_TOPIC, decision_message(step.decision, t_ns)))
+    for name, value in (step.push or {}).items():
+        out.append((PARAMS_TOPIC, param_message(name, value, push_result, t_ns)))
+    return out
 
 
 def log_message(text: str, t_ns: int, level: m.Log.Level.ValueType = WARNING) -> m.Log:

@@ -29,16 +29,13 @@ from google.protobuf.message import Message
 from bench.companion.decision import Companion, Step
 from bench.companion.link import CompanionLink
 from bench.companion.records import (
-    ESTIMATE_TOPIC,
     INFO,
     LOG_TOPIC,
-    MORPHOLOGY_TOPIC,
     PARAMS_TOPIC,
     WARNING,
-    decision_message,
-    estimate_message,
     log_message,
     param_message,
+    step_messages,
 )
 from bench.companion.samples import ArmsSample
 from bench.devices.arms.base import ArmSet
@@ -146,13 +143,12 @@ class CompanionShell:
             self._write(PARAMS_TOPIC, param_message(name, value, result, time.time_ns()))
 
     def _do(self, step: Step) -> None:
-        now_ns = time.time_ns()
+        for topic, msg in step_messages(step, time.time_ns(), "sent"):
+            self._write(topic, msg)
         if step.estimate is not None:
             self.stats.estimates += 1
-            self._write(ESTIMATE_TOPIC, estimate_message(step.estimate, now_ns))
         if step.decision is not None:
             self.stats.decisions += 1
-            self._write(MORPHOLOGY_TOPIC, decision_message(step.decision, now_ns))
             if step.decision.move:
                 self._say(f"morphing: {step.decision.reason}", level=INFO)
         for text in step.log:
@@ -162,8 +158,6 @@ class CompanionShell:
         if step.push:
             self.link.set_params(step.push)
             self.stats.pushes += len(step.push)
-            for name, value in step.push.items():
-                self._write(PARAMS_TOPIC, param_message(name, value, "sent", now_ns))
 
     def _move(self, step: Step) -> None:
         assert self.arms is not None

@@ -148,6 +148,12 @@ def quat_to_euler(q: Quat) -> Vec3:
     return (roll, pitch, yaw)
 
 
+def tilt_rad(q: Quat) -> float:
+    """Angle between the body z axis and the vertical: cos(tilt) = 1 - 2 (x^2 + y^2) for q = (w, x, y, z)."""
+    _w, x, y, _z = q
+    return math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y))))
+
+
 def yaw_of(q: Quat) -> float:
     """Heading (rad) of an attitude."""
     w, x, y, z = q

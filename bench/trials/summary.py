@@ -19,6 +19,7 @@ The MAVSDK trials (``bench trial``) and the lockstep sweep (``bench sweep``) bot
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -29,6 +30,8 @@ from bench.model.rotor import power_w
 from bench.model.vehicle import VehicleSpec
 
 AXES = ("x", "y", "z")
+#: an estimate within this fraction of its target counts as settled
+SETTLED_REL = 0.03
 
 
 @dataclass
@@ -59,6 +62,17 @@ class HoldSamples:
         if rotor_thrust_n is not None:
             self.rotor_thrust_n.append(tuple(float(v) for v in rotor_thrust_n))
         self.theta_rad.append(tuple(float(v) for v in theta_rad))
+
+
+def settled_after_s(
+    samples: Sequence[tuple[float, float]], t0_s: float, target: float, rel: float = SETTLED_REL
+) -> float | None:
+    """Seconds from ``t0_s`` to the first of ``samples`` ((time s, value), in order) within ``rel`` of
+    ``target`` that every later sample stays within too; None if there is none."""
+    for i, (t, _value) in enumerate(samples):
+        if all(abs(v - target) <= rel * abs(target) for _t, v in samples[i:]):
+            return t - t0_s
+    return None
 
 
 def _vec3(v: Any) -> tuple[float, float, float]:

@@ -36,21 +36,20 @@ from bench.connect import open_vehicle, sim_link
 from bench.devices.uri import free_udp_port
 from bench.devices.vehicle.base import FlightLimits, Vehicle
 from bench.errors import BenchError
+from bench.model.control import tilt_rad
 from bench.model.geometry import X_CONFIG_RAD
 from bench.sim.attached import DxlBusDevice
 from bench.sim.sitl import Sitl, SitlConfig
 from bench.telemetry.recorder import Recorder
 from bench.trials.recording import SnapshotDevice, flight_recorder
 from bench.trials.spec import TrialSpec
-from bench.trials.summary import HoldSamples, hold_summary
+from bench.trials.summary import HoldSamples, hold_summary, settled_after_s
 from bench.vehicles import load_vehicle
 
 MONITOR_HZ = 20.0
 #: the companion's own MAVLink link when it runs here beside a real vehicle (``--arms``)
 DEFAULT_COMPANION_LINK = "udpin://0.0.0.0:14541"
 PROGRESS_PERIOD_S = 1.0
-#: a usable estimate within this of the phase's final one counts as settled
-SETTLED_REL = 0.03
 #: the Dynamixel twin's bus options in the simulated bench (packet timeout ~0.1 s, 5 retries)
 TWIN_BUS_OPTIONS = "latency_ms=50&retries=5"
 #: an abort lands within this (from 10 m at 0.7 m/s, and the disarm), else the motors are cut
@@ -188,8 +187,7 @@ async def _monitor(
             home = state.home_pos_ned_m
             if math.hypot(state.pos_ned_m[0] - home[0], state.pos_ned_m[1] - home[1]) > spec.geofence_m:
                 abort(f"outside the geofence: more than limits.geofence_m {spec.geofence_m:g} m from home")
-            roll, pitch, _ = state.euler_rad
-            if math.acos(min(1.0, math.cos(roll) * math.cos(pitch))) > tilt_max and f.phase != "landed":
+            if tilt_rad(state.q_wxyz) > tilt_max and f.phase != "landed":
                 abort(f"tilt beyond limits.max_tilt_deg {spec.max_tilt_deg:g} deg")
             if f.phase == "hold":
                 f.hold.add(state.true_pos_ned_m, spec.hover_ned_m, state.rotor_thrust_n, state.theta_meas_rad)
@@ -398,21 +396,12 @@ def _events(f: _Flight, companion: Companion | None) -> list[dict[str, Any]]:
         item: dict[str, Any] = dict(event)
         item["mass_before_kg"] = before[-1].estimate.mass_kg if before else None
         item["mass_after_kg"] = during[-1][1].estimate.mass_kg if during else None
-        item["estimate_settled_s"] = _settled(during, t0)
+        masses = [(t, e.estimate.mass_kg) for t, e in during]
+        item["estimate_settled_s"] = settled_after_s(masses, t0, masses[-1][1]) if masses else None
         item["theta_before_deg"] = _theta_near(f, t0)
         item["theta_after_deg"] = _theta_near(f, min(end, f.theta_log[-1][0]) if f.theta_log else t0)
         out.append(item)
     return out
-
-
-def _settled(during: list[tuple[float, Any]], t0: float) -> float | None:
-    if not during:
-        return None
-    final = during[-1][1].estimate.mass_kg
-    for i, (t, _e) in enumerate(during):
-        if all(abs(e.estimate.mass_kg - final) <= SETTLED_REL * final for _t, e in during[i:]):
-            return t - t0
-    return None
 
 
 def _theta_near(f: _Flight, t: float) -> list[float] | None:

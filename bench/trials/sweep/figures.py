@@ -92,22 +92,20 @@ def _paired(
     return np.array(x_out), np.array(mean), np.array(lo), np.array(hi)
 
 
+def _errorbar(ax: Any, x: Any, mean: Any, lo: Any, hi: Any, variant_name: str, label: str) -> None:
+    """Means with their range over the seeds, in the variant's colour."""
+    ax.errorbar(
+        x, mean, yerr=[mean - lo, hi - mean], fmt="o-", ms=4, capsize=2, color=_colour(variant_name), label=label
+    )
+
+
 def _per_variant(
     ax: Any, rows: Sequence[Row], variants: Sequence[str], direction: str, column: str, scale: float = 1.0
 ) -> None:
     for k, v in enumerate(variants):
         x, mean, lo, hi, crashed = _stats(rows, v, direction, column, scale)
         dx = (k - (len(variants) - 1) / 2) * 0.25  # side by side, so equal curves stay visible
-        ax.errorbar(
-            x + dx,
-            mean,
-            yerr=[mean - lo, hi - mean],
-            fmt="o-",
-            ms=4,
-            capsize=2,
-            color=_colour(v),
-            label=LABELS.get(v, v),
-        )
+        _errorbar(ax, x + dx, mean, lo, hi, v, LABELS.get(v, v))
         if crashed:
             ax.plot(
                 np.array(crashed) + dx,
@@ -206,16 +204,7 @@ def plot_position_error(rows: Sequence[Row], grid: HoverGrid, path: Path) -> Pat
                 continue
             x, mean, lo, hi = _paired(rows, v, reference, direction, "pos_err_rms_3d_m", 1000.0)
             dx = (k - (len(grid.variants) - 1) / 2) * 0.25
-            ax_d.errorbar(
-                x + dx,
-                mean,
-                yerr=[mean - lo, hi - mean],
-                fmt="o-",
-                ms=4,
-                capsize=2,
-                color=_colour(v),
-                label=f"{v} minus {reference}",
-            )
+            _errorbar(ax_d, x + dx, mean, lo, hi, v, f"{v} minus {reference}")
         ax_d.axhline(0.0, color="0.5", lw=1)
         ax_d.set_xlabel("payload offset (cm)")
         ax_d.grid(alpha=0.3)

@@ -21,24 +21,22 @@ from typing import Any
 
 from bench.companion.decision import Companion, Step
 from bench.companion.lockstep import LockstepCompanion
-from bench.model.control import Quat
+from bench.model.control import Quat, tilt_rad
 from bench.model.vehicle import Payload
 from bench.sim.lockstep import run_lockstep
 from bench.sim.sitl import SitlConfig, build_vehicle
 from bench.sim.vehicle.vehicle import SimVehicle
-from bench.trials.summary import HoldSamples, hold_summary
+from bench.trials.summary import HoldSamples, hold_summary, settled_after_s
 from bench.trials.sweep.grid import FlightSettings, GraspSettings, RunKey
 from bench.trials.variants import variant
 from bench.vehicles import load_vehicle
 
 #: a grasp's estimate has settled when it stays within this fraction of the true mass
-SETTLED_REL = 0.03
 
 
 def tilt_deg(q_wxyz: Quat) -> float:
     """Angle between the body z axis and the vertical, deg."""
-    _w, x, y, _z = q_wxyz
-    return math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y)))))
+    return math.degrees(tilt_rad(q_wxyz))
 
 
 class _Every:
@@ -207,8 +205,5 @@ def fly_grasp(grasp: GraspSettings) -> dict[str, Any]:
 
 def _settled_after(estimates: list[dict[str, Any]], after_s: float, until_s: float, mass_kg: float) -> float | None:
     """Seconds from ``after_s`` to the first estimate within 3 % of ``mass_kg`` that stays so until ``until_s``."""
-    window = [e for e in estimates if after_s < e["t_s"] <= until_s]
-    for i, e in enumerate(window):
-        if all(abs(w["mass_kg"] - mass_kg) <= SETTLED_REL * mass_kg for w in window[i:]):
-            return float(e["t_s"] - after_s)
-    return None
+    window = [(e["t_s"], e["mass_kg"]) for e in estimates if after_s < e["t_s"] <= until_s]
+    return settled_after_s(window, after_s, mass_kg)
