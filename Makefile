@@ -3,8 +3,11 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# the operator page's tests drive Debian's chromium (Playwright's own browser download is not used)
+CHROMIUM := /usr/bin/chromium
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: demo test bench lint install clean protos
+.PHONY: demo test bench lint install clean protos serve
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -16,16 +19,24 @@ $(STAMP): $(BIN)/python pyproject.toml
 
 install: $(STAMP)
 
+$(CHROMIUM):
+	@command -v apt-get >/dev/null || { echo "error: the browser tests need Debian's chromium at $(CHROMIUM)"; exit 1; }
+	$(SUDO) apt-get install -y --no-install-recommends chromium || \
+	  { $(SUDO) apt-get update && $(SUDO) apt-get install -y --no-install-recommends chromium; }
+
 demo: $(STAMP)
 	$(BIN)/bench showcase --out demo-out
 
-test: $(STAMP)
+test: $(STAMP) $(CHROMIUM)
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)
 	$(BIN)/ruff check bench tests benchmarks
 	$(BIN)/ruff format --check bench tests benchmarks
 	$(BIN)/mypy
+
+serve: $(STAMP)
+	$(BIN)/bench serve
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks.run_all

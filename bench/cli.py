@@ -35,6 +35,7 @@ COMMAND_MODULES = (
     "bench.commands.params_cmds",  # params
     "bench.commands.arms_cmds",  # arms
     "bench.commands.stand_cmds",  # calibrate, stand
+    "bench.commands.serve_cmds",  # serve
 )
 
 for _name in COMMAND_MODULES:

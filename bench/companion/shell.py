@@ -18,6 +18,7 @@ command the driver refuses is logged and the arms hold.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import threading
 import time
@@ -89,10 +90,22 @@ class CompanionShell:
         self._echo = echo
         self._stop = threading.Event()
         self._link_was_alive = True
+        self._frozen: str | None = None
+        self._held_frozen = False
 
     def stop(self) -> None:
         """Ask the loop to end (thread-safe; from a signal handler too)."""
         self._stop.set()
+
+    def freeze(self, reason: str) -> None:
+        """E-stop: from the next pass on the arms hold where they are and are moved no more, and no
+        parameter is pushed (thread-safe, returns at once; the loop's own thread holds the arms)."""
+        self._frozen = self._frozen or reason
+
+    @property
+    def frozen(self) -> str | None:
+        """Why the arms were frozen (:meth:`freeze`), or None."""
+        return self._frozen
 
     def run(self, duration_s: float | None = None) -> ShellStats:
         """Loop until :meth:`stop` (or ``duration_s``); the arms hold where they are at the end."""
@@ -153,6 +166,13 @@ class CompanionShell:
                 self._say(f"morphing: {step.decision.reason}", level=INFO)
         for text in step.log:
             self._say(text)
+        if self._frozen is not None:
+            if not self._held_frozen:
+                self._held_frozen = True
+                self._say(f"arms frozen ({self._frozen}): holding, no more moves or pushes")
+                if self.arms is not None:
+                    self._move(dataclasses.replace(step, hold=True))
+            return
         if self.arms is not None and (step.hold or step.move_rad is not None):
             self._move(step)
         if step.push:

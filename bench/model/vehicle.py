@@ -50,7 +50,8 @@ class RotorSpec:
     @property
     def yaw_coeff_m(self) -> np.ndarray:
         """Signed kappa/mu per rotor: the last row of the allocation matrix A, eq (4)."""
-        return self.torque_per_thrust_m * np.asarray(self.spin_signs, dtype=float)
+        coeff: np.ndarray = self.torque_per_thrust_m * np.asarray(self.spin_signs, dtype=float)
+        return coeff
 
 
 @dataclass(frozen=True)

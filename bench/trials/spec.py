@@ -77,6 +77,20 @@ _TABLES: dict[str, set[str]] = {
 }
 
 
+#: the range of each plain number of a spec (the service's request schema shows the same)
+FIELD_BOUNDS: dict[str, tuple[float, float]] = {
+    "takeoff_alt_m": (0.5, 10.0),
+    "hover_s": (1.0, 600.0),
+    "settle_hold_s": (0.0, 300.0),
+    "settle_s": (1.0, 120.0),
+    "carry_s": (1.0, 300.0),
+    "after_s": (1.0, 120.0),
+    "geofence_m": (1.0, 100.0),
+    "max_altitude_m": (1.0, 120.0),
+    "max_tilt_deg": (5.0, 60.0),
+}
+
+
 def _xy(name: str, value: Any) -> tuple[float, float]:
     if not isinstance(value, list) or len(value) != 2:
         raise SpecError(f"{name}: must be [x, y] in m, got {value!r}", field=name)
@@ -131,18 +145,7 @@ def _field(table: str, key: str, name: str, value: Any) -> dict[str, Any]:
             raise SpecError(f"{name}: must be a list of [north, east, down] in m", field=name)
         points = tuple(tuple(check_number(f"{name}[{i}]", v, error=SpecError) for v in p) for i, p in enumerate(value))
         return {"waypoints_ned_m": points}
-    bounds: dict[str, tuple[float, float]] = {
-        "takeoff_alt_m": (0.5, 10.0),
-        "hover_s": (1.0, 600.0),
-        "settle_hold_s": (0.0, 300.0),
-        "settle_s": (1.0, 120.0),
-        "carry_s": (1.0, 300.0),
-        "after_s": (1.0, 120.0),
-        "geofence_m": (1.0, 100.0),
-        "max_altitude_m": (1.0, 120.0),
-        "max_tilt_deg": (5.0, 60.0),
-    }
-    lo, hi = bounds[key]
+    lo, hi = FIELD_BOUNDS[key]
     return {key: check_number(name, value, ge=lo, le=hi, error=SpecError)}
 
 

@@ -60,6 +60,57 @@ LINK_LOST_S = 3.0
 CARRY_HOLD_S = 4.0
 
 Progress = Callable[[str], None]
+#: the monitor's live view of the flight, each tick (see :func:`_live_sample`)
+Live = Callable[[dict[str, Any]], None]
+
+
+class TrialControl:
+    """Stop a running trial from another thread (the service's cancel and e-stop).
+
+    :meth:`abort` lands the vehicle like any safety abort; :meth:`estop` also freezes the arms
+    where they are (the companion moves them no more). Both return at once: the flight's own loop
+    carries them out. Asked before the flight has started, they take effect as soon as it does.
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._abort: Callable[[str], None] | None = None
+        self._shell: CompanionShell | None = None
+        self._pending: tuple[str, bool] | None = None
+
+    def abort(self, reason: str) -> None:
+        """End the trial early: the vehicle lands (or its motors are cut); ``reason`` is the summary's ``aborted``."""
+        self._stop(reason, freeze=False)
+
+    def estop(self, reason: str = "e-stop") -> None:
+        """:meth:`abort`, and the arms hold where they are."""
+        self._stop(reason, freeze=True)
+
+    def _stop(self, reason: str, *, freeze: bool) -> None:
+        with self._lock:
+            if self._loop is None or self._abort is None:
+                if self._pending is None or freeze:
+                    self._pending = (reason, freeze)
+                return
+            loop, abort, shell = self._loop, self._abort, self._shell
+        if freeze and shell is not None:
+            shell.freeze(reason)
+        with contextlib.suppress(RuntimeError):  # the loop has closed: the trial is over already
+            loop.call_soon_threadsafe(abort, reason)
+
+    def _attach(
+        self, loop: asyncio.AbstractEventLoop, abort: Callable[[str], None], shell: CompanionShell | None
+    ) -> None:
+        with self._lock:
+            self._loop, self._abort, self._shell = loop, abort, shell
+            pending, self._pending = self._pending, None
+        if pending is not None:
+            self._stop(*pending[:1], freeze=pending[1])
+
+    def _detach(self) -> None:
+        with self._lock:
+            self._loop = self._abort = self._shell = None
 
 
 class TrialAborted(BenchError):
@@ -78,6 +129,9 @@ class _Flight:
     theta_log: list[tuple[float, tuple[float, ...]]] = field(default_factory=list)
     #: the flight link's telemetry stopped (set before the abort)
     link_lost: bool = False
+    #: the simulator's last landed and armed state (None on a real vehicle)
+    landed: bool | None = None
+    armed: bool | None = None
     started_s: float = field(default_factory=time.monotonic)
 
 
@@ -166,6 +220,7 @@ async def _monitor(
     abort: Callable[[str], None],
     progress: Progress | None,
     on_phase: Callable[[str, Sources], None] | None = None,
+    live: Live | None = None,
 ) -> None:
     spec = f.spec
     next_progress = 0.0
@@ -181,6 +236,7 @@ async def _monitor(
         state = src.sitl.vehicle.state if src.sitl is not None else None
         now = time.monotonic() - f.started_s
         if state is not None:
+            f.landed, f.armed = bool(state.landed), bool(state.armed)
             f.theta_log.append((now, tuple(state.theta_meas_rad)))
             if state.crashed is not None:
                 abort(f"crashed: {state.crashed}")
@@ -210,9 +266,39 @@ async def _monitor(
                 e = companion.last_good.estimate
                 f.hold.est_mass_kg = e.mass_kg
                 f.hold.est_cog_xy_m = (float(e.cog_body_m[0]), float(e.cog_body_m[1]))
+        if live is not None:
+            live(_live_sample(f, state, companion, now))
         if progress is not None and now >= next_progress:
             next_progress = now + PROGRESS_PERIOD_S
             progress(_progress_line(f, state, now))
+
+
+def _live_sample(f: _Flight, state: Any, companion: Companion | None, now: float) -> dict[str, Any]:
+    """What the flight looks like now: the simulator's truth when there is one, else the companion's view."""
+    out: dict[str, Any] = {
+        "t_s": round(now, 3),
+        "phase": f.phase,
+        "aborted": f.aborted,
+        "landed": f.landed,
+        "armed": f.armed,
+    }
+    flight = companion.last_flight if companion is not None else None
+    if state is not None:
+        out["pos_ned_m"] = [float(v) for v in state.true_pos_ned_m]
+        out["rotor_thrust_n"] = [float(v) for v in state.rotor_thrust_n]
+        theta = state.theta_meas_rad
+    else:
+        out["pos_ned_m"] = None
+        out["rotor_thrust_n"] = [float(v) for v in flight.rotor_thrust_n] if flight is not None else None
+        theta = companion.theta_meas_rad if companion is not None else None
+    out["theta_deg"] = [math.degrees(t) for t in theta] if theta is not None else None
+    good = companion.last_good if companion is not None else None
+    out["estimate"] = (
+        {"mass_kg": good.estimate.mass_kg, "cog_xy_m": [float(v) for v in good.estimate.cog_body_m[:2]]}
+        if good is not None
+        else None
+    )
+    return out
 
 
 async def _watch_link(f: _Flight, vehicle: Vehicle, abort: Callable[[str], None]) -> None:
@@ -247,6 +333,9 @@ def run_trial(
     progress: Progress | None = None,
     on_phase: Callable[[str, Sources], None] | None = None,
     companion_link: str | None = None,
+    control: TrialControl | None = None,
+    live: Live | None = None,
+    sim_params: Path | None = None,
 ) -> dict[str, Any]:
     """Fly ``spec``, record to ``record``; the summary (``aborted`` set if it ended early).
 
@@ -254,25 +343,38 @@ def run_trial(
     MAVLink connection to the vehicle, default :data:`DEFAULT_COMPANION_LINK`) and the arm servos.
 
     ``on_phase(phase, sources)`` is called by the monitor when the phase changes (tests use it to
-    make a device fail mid-flight through the simulator's own fault hooks).
+    make a device fail mid-flight through the simulator's own fault hooks). ``control`` stops the
+    trial from another thread; ``live(sample)`` gets the monitor's view of the flight each tick
+    (:data:`MONITOR_HZ`), on the trial's own thread: it must return at once. ``sim_params`` is a
+    ``.params`` file the simulated autopilot starts with (its parameter memory) instead of the firmware's.
     """
     f = _Flight(spec)
     companions: list[Companion] = []
     with flight_recorder(record, {"trial": spec.kind, **spec.to_dict()}) as rec:
-        link = companion_link or DEFAULT_COMPANION_LINK
-        asyncio.run(_run(f, rec, connect, arms, progress, companions, on_phase, link))
+        where = _Bench(connect, arms, companion_link or DEFAULT_COMPANION_LINK, sim_params)
+        asyncio.run(_run(f, rec, where, progress, companions, on_phase, control, live))
     return _summary(f, record, companions[0] if companions else None)
+
+
+@dataclass(frozen=True)
+class _Bench:
+    """Where a trial flies: ``connect`` None is the simulated bench (its autopilot starting from ``sim_params``)."""
+
+    connect: str | None = None
+    arms: str | None = None
+    companion_link: str = DEFAULT_COMPANION_LINK
+    sim_params: Path | None = None
 
 
 async def _run(
     f: _Flight,
     rec: Recorder,
-    connect: str | None,
-    arms: str | None,
+    where: _Bench,
     progress: Progress | None,
     companions: list[Companion],
     on_phase: Callable[[str, Sources], None] | None = None,
-    companion_link: str = "",
+    control: TrialControl | None = None,
+    live: Live | None = None,
 ) -> None:
     script = asyncio.current_task()
     assert script is not None
@@ -285,15 +387,18 @@ async def _run(
                 progress(f"aborting: {reason}; landing")
             flight.cancel(reason)
 
-    async with _bench(f, rec, connect, arms, companion_link) as src:
+    async with _bench(f, rec, where) as src:
         if src.shell is not None:
             companions.append(src.shell.companion)
         fly = _hover if f.spec.kind == "hover" else _grasp
         flight = asyncio.create_task(fly(src.vehicle, f))
-        monitor = asyncio.create_task(_monitor(f, src, abort, progress, on_phase))
+        monitor = asyncio.create_task(_monitor(f, src, abort, progress, on_phase, live))
         watch = asyncio.create_task(_watch_link(f, src.vehicle, abort))
-        with contextlib.suppress(NotImplementedError, RuntimeError):
-            loop.add_signal_handler(signal.SIGINT, abort, "Ctrl-C")
+        if control is not None:
+            control._attach(loop, abort, src.shell)
+        elif threading.current_thread() is threading.main_thread():
+            with contextlib.suppress(NotImplementedError, RuntimeError):
+                loop.add_signal_handler(signal.SIGINT, abort, "Ctrl-C")
         try:
             await flight
         except asyncio.CancelledError:
@@ -302,8 +407,11 @@ async def _run(
         except BenchError as exc:
             f.aborted = f.aborted or str(exc)
         finally:
-            with contextlib.suppress(NotImplementedError, RuntimeError):
-                loop.remove_signal_handler(signal.SIGINT)
+            if control is not None:
+                control._detach()
+            else:
+                with contextlib.suppress(NotImplementedError, RuntimeError):
+                    loop.remove_signal_handler(signal.SIGINT)
             for task in (monitor, watch):
                 task.cancel()
                 with contextlib.suppress(asyncio.CancelledError):
@@ -311,10 +419,9 @@ async def _run(
 
 
 @contextlib.asynccontextmanager
-async def _bench(
-    f: _Flight, rec: Recorder, connect: str | None, arms: str | None, companion_link: str = DEFAULT_COMPANION_LINK
-) -> AsyncIterator[Sources]:
+async def _bench(f: _Flight, rec: Recorder, where: _Bench) -> AsyncIterator[Sources]:
     spec = f.spec
+    connect, arms, companion_link = where.connect, where.arms, where.companion_link
     limits = FlightLimits(max_altitude_m=spec.max_altitude_m, max_horizontal_m=spec.geofence_m)
     if connect is not None:
         async with open_vehicle(connect, recorder=rec, limits=limits) as vehicle:
@@ -340,6 +447,7 @@ async def _bench(
             seed=spec.seed,
             recorder=rec,
             devices=tuple(devices),
+            params_file=where.sim_params,
         )
         port = free_udp_port()
         # the twin's bus thread shares this process (and its GIL) with the simulated autopilot:
@@ -380,6 +488,8 @@ def _summary(f: _Flight, record: Path, companion: Companion | None) -> dict[str,
     if f.spec.kind == "grasp":
         out["events"] = _events(f, companion)
     out["aborted"] = f.aborted
+    out["landed"] = f.landed
+    out["armed"] = f.armed
     out["recording"] = str(record)
     return out
 

@@ -365,7 +365,7 @@ class DxlArms:
     def reboot(self, servo_id: int) -> None:
         s = self._servo(servo_id)
         with self._bus():
-            if self._transact(s, lambda: (None, *self._ph.reboot(self._port, servo_id))) is None:
+            if self._transact(s, lambda: _no_data(self._ph.reboot(self._port, servo_id))) is None:
                 raise ServoSilent(servo_id, "reboot: no answer")
             deadline = time.monotonic() + REBOOT_TIMEOUT_S
             while self._call3(lambda: self._ph.ping(self._port, servo_id))[1:] != (COMM_SUCCESS, 0):
@@ -730,5 +730,11 @@ class DxlArms:
 
     def _write(self, s: _Servo, address: int, size: int, value: int) -> int | None:
         data = list(value.to_bytes(size, "little", signed=value < 0))
-        got = self._transact(s, lambda: (None, *self._ph.writeTxRx(self._port, s.servo_id, address, size, data)))
+        got = self._transact(s, lambda: _no_data(self._ph.writeTxRx(self._port, s.servo_id, address, size, data)))
         return None if got is None else got[1]
+
+
+def _no_data(result: Any) -> tuple[Any, int, int]:
+    """A ``(comm_result, error)`` answer of dynamixel-sdk as the ``(data, comm_result, error)`` of a read."""
+    comm, error = result
+    return None, int(comm), int(error)

@@ -1,0 +1,10 @@
+"""``bench serve``: the bench as a web service (FastAPI), over the same functions the CLI calls.
+
+* :mod:`.config` - what the service was started with (host, token, backend, data folder);
+* :mod:`.store` - the job history in SQLite (SQLAlchemy 2, a schema version and its migrations);
+* :mod:`.jobs` - one job at a time per device, run on a thread of its own, cancellable;
+* :mod:`.devices` - the backend (simulated, hardware, replay): where each device is, its health, the e-stop;
+* :mod:`.live` - the live telemetry stream (WebSocket, ~20 Hz, a slow client is dropped);
+* :mod:`.models` - the request and response bodies (pydantic), with the OpenAPI examples;
+* :mod:`.api` - the routes; ``static/`` - the operator page at ``/``.
+"""

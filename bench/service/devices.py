@@ -1,0 +1,171 @@
+"""The backend the service drives: where each device is, what state it is in, and the idle e-stop.
+
+========  ==========================================  ======================================  ==================
+backend   stand (calibrations)                         vehicle and arms (trials, parameters)   e-stop when idle
+========  ==========================================  ======================================  ==================
+sim       ``sim://`` twin on a pty, per calibration    the simulated bench per trial; a twin   nothing is running
+                                                       per parameter request, its parameters
+                                                       kept in ``DATA/sim-vehicle.params``
+hw        ``--stand`` (``serial://``)                  ``--vehicle`` (MAVLink), ``--arms``     ``THR,1000`` +
+                                                       (the companion runs here with them)     ``ESTOP`` to the stand
+replay    ``--recording`` (a stand sweep MCAP)         none: trials are refused                nothing to stop
+========  ==========================================  ======================================  ==================
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from bench.devices.stand.base import Stand
+from bench.devices.uri import parse
+from bench.errors import UserError
+from bench.service.config import ServiceConfig
+
+#: the simulated stand of the ``sim`` backend: 20x faster than real time, like ``bench calibrate``'s default
+SIM_STAND = "sim://?seed=1&time_scale=20"
+REPO = Path(__file__).resolve().parents[2]
+DEFAULT_STAND_RECORDING = REPO / "recordings" / "stand_sweep.mcap"
+
+
+class NoDevice(UserError):
+    """The backend has no such device (a trial on the replay backend, a stand not configured)."""
+
+
+@dataclass
+class _Open:
+    stand: Stand | None = None
+    stand_job: int | None = None
+
+
+class Devices:
+    def __init__(self, config: ServiceConfig) -> None:
+        self.config = config
+        self._lock = threading.Lock()
+        self._open = _Open()
+        for name in ("stand_url", "vehicle_url", "arms_url"):
+            url = getattr(config, name)
+            if url is not None:
+                parse(url)  # a bad connection string is refused at start, not at the first job
+
+    # --- where the devices are --------------------------------------------------------------
+    @property
+    def backend(self) -> str:
+        return self.config.backend
+
+    def stand_url(self) -> str:
+        c = self.config
+        if c.backend == "sim":
+            return SIM_STAND
+        if c.backend == "replay":
+            return f"replay://{c.replay_recording or DEFAULT_STAND_RECORDING}"
+        if c.stand_url is None:
+            raise NoDevice("the hw backend has no stand: start the service with --stand serial://DEVICE", field="stand")
+        return c.stand_url
+
+    def trial_links(self) -> tuple[str | None, str | None]:
+        """(vehicle, arms) for :func:`~bench.trials.trial.run_trial`: (None, None) is the simulated bench."""
+        c = self.config
+        if c.backend == "sim":
+            return None, None
+        if c.backend == "replay":
+            raise NoDevice("the replay backend has no vehicle to fly: use --backend sim or hw", field="backend")
+        if c.vehicle_url is None:
+            raise NoDevice("the hw backend has no vehicle: start the service with --vehicle URL", field="vehicle")
+        return c.vehicle_url, c.arms_url
+
+    def params_url(self) -> str | None:
+        """The vehicle's MAVLink for parameters (None on the sim backend: a twin per request)."""
+        c = self.config
+        if c.backend == "replay":
+            raise NoDevice("the replay backend has no vehicle parameters", field="backend")
+        if c.backend == "hw" and c.vehicle_url is None:
+            raise NoDevice("the hw backend has no vehicle: start the service with --vehicle URL", field="vehicle")
+        return c.vehicle_url
+
+    @property
+    def sim_params(self) -> Path:
+        """The simulated vehicle's parameter memory: what a push left, what the next trial flies with."""
+        return self.config.data / "sim-vehicle.params"
+
+    # --- the stand while a calibration holds it -----------------------------------------------
+    def stand_opened(self, stand: Stand, job_id: int) -> None:
+        with self._lock:
+            self._open = _Open(stand, job_id)
+
+    def stand_closed(self) -> None:
+        with self._lock:
+            self._open = _Open()
+
+    def stand_estop(self, reason: str) -> str:
+        """The stand's e-stop, now: on the open driver if a job holds it, else straight to the port."""
+        with self._lock:
+            stand = self._open.stand
+        if stand is not None:
+            stand.estop(reason)  # never blocks, never raises
+            return "throttle to minimum and ESTOP sent"
+        c = self.config
+        if c.backend == "hw" and c.stand_url is not None and parse(c.stand_url).scheme == "serial":
+            threading.Thread(target=_send_estop, args=(c.stand_url,), daemon=True, name="stand-estop").start()
+            return "throttle to minimum and ESTOP sent to the port"
+        return "no stand motor is running"
+
+    # --- status --------------------------------------------------------------------------------
+    def status(self, vehicle_live: dict[str, Any] | None, running: dict[str, int]) -> dict[str, Any]:
+        c = self.config
+        with self._lock:
+            stand = self._open.stand
+        stand_state: dict[str, Any] = {"url": _safe(self.stand_url), "in_use_by": running.get("stand")}
+        if stand is not None:
+            sample = getattr(stand, "last_sample", None)
+            stand_state.update(
+                connected=True,
+                id=stand.info.stand_id,
+                link=stand.stats.as_dict(),
+                last_sample=_sample(sample) if sample is not None else None,
+            )
+        else:
+            stand_state["connected"] = False
+        vehicle: dict[str, Any] = {
+            "url": c.vehicle_url if c.backend == "hw" else ("simulated, per trial" if c.backend == "sim" else None),
+            "in_use_by": running.get("vehicle"),
+            "flying": vehicle_live is not None and running.get("vehicle") is not None,
+        }
+        arms: dict[str, Any] = {"url": c.arms_url if c.backend == "hw" else None}
+        if vehicle_live is not None and running.get("vehicle") is not None:
+            vehicle.update(phase=vehicle_live.get("phase"), landed=vehicle_live.get("landed"))
+            arms.update(theta_deg=vehicle_live.get("theta_deg"), faulted=vehicle_live.get("faulted_arms", []))
+        return {"backend": c.backend, "stand": stand_state, "vehicle": vehicle, "arms": arms}
+
+
+def stand_live(sample: Any) -> dict[str, Any]:
+    """The live stream's ``stand`` section from a stand :class:`~bench.devices.stand.base.Sample`."""
+    return _sample(sample)
+
+
+def _sample(s: Any) -> dict[str, Any]:
+    return {
+        "t_s": s.t_s,
+        "throttle_us": s.throttle_us,
+        "thrust_n": s.thrust_n,
+        "electrical_power_w": s.electrical_power_w,
+        "rpm": getattr(s, "rpm", None),
+    }
+
+
+def _safe(fn: Any) -> str | None:
+    try:
+        return str(fn())
+    except UserError:
+        return None
+
+
+def _send_estop(url: str) -> None:
+    from bench.devices.stand.hw import DEFAULT_BAUD, send_estop
+
+    cs = parse(url)
+    with contextlib.suppress(UserError):
+        send_estop(cs.target, cs.baud(DEFAULT_BAUD))

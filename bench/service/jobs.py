@@ -1,0 +1,193 @@
+"""Jobs: long work (a stand sweep, a trial, a hover grid) on a thread of its own, one per device.
+
+The hardware is single: a second job for a device that is in use is refused (:class:`Busy`,
+409 naming the running job). A job runs outside the request that started it, so a client that
+disconnects does not stop it; :meth:`JobManager.cancel` and :meth:`JobManager.estop` do, through
+the stop hooks the job registered (a trial's :class:`~bench.trials.trial.TrialControl`, the
+stand's e-stop). Every state change is written to the history (:mod:`.store`) as it happens,
+progress at most every :data:`PROGRESS_WRITE_S`; the live stream gets every progress line.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from bench.errors import BenchError, UserError
+from bench.service.live import LiveHub
+from bench.service.store import JobStore, now_utc
+
+log = logging.getLogger(__name__)
+
+#: a job's progress goes to the database at most this often (the live stream gets all of it)
+PROGRESS_WRITE_S = 1.0
+
+
+class Busy(UserError):
+    """The device already runs a job."""
+
+    def __init__(self, device: str, job: dict[str, Any]) -> None:
+        super().__init__(
+            f"the {device} is busy: job {job['id']} ({job['kind']}) is {job['status']}; "
+            f"cancel it (POST /api/jobs/{job['id']}/cancel) or wait",
+            field="device",
+        )
+        self.job = job
+
+
+class JobStopped(BenchError):
+    """Raised inside a job's own callbacks when it was asked to stop (cancel or e-stop)."""
+
+
+@dataclass
+class JobContext:
+    """What a job's work function gets: progress, live state, stop hooks and the stop request."""
+
+    job_id: int
+    device: str
+    store: JobStore
+    hub: LiveHub
+    #: set once by cancel or e-stop: ``("cancelled" | "stopped", reason)``
+    stop: tuple[str, str] | None = None
+    _hooks: list[Callable[[str, bool], None]] = field(default_factory=list)
+    _last_write: float = 0.0
+    _lock: threading.Lock = field(default_factory=threading.Lock)
+    progress_value: float = 0.0
+    message: str = ""
+
+    def progress(self, fraction: float | None, message: str) -> None:
+        """:meth:`report`, then :class:`JobStopped` if the job was asked to stop (for work that stops
+        by an exception out of its progress callback: the stand sweep, the hover grid)."""
+        self.report(fraction, message)
+        if self.stop is not None:
+            raise JobStopped(self.stop[1])
+
+    def report(self, fraction: float | None, message: str) -> None:
+        """Progress (``fraction`` in 0..1, None: unchanged) to the live stream, and now and then to the history."""
+        if fraction is not None:
+            self.progress_value = min(1.0, max(0.0, float(fraction)))
+        self.message = message
+        self.hub.job(self.device, self.live())
+        now = time.monotonic()
+        if now - self._last_write >= PROGRESS_WRITE_S:
+            self._last_write = now
+            self.store.update(self.job_id, progress=self.progress_value, message=message)
+
+    def live(self) -> dict[str, Any]:
+        return {"id": self.job_id, "progress": self.progress_value, "message": self.message}
+
+    def on_stop(self, hook: Callable[[str, bool], None]) -> None:
+        """``hook(reason, estop)`` is called (from the requesting thread) when the job is stopped."""
+        with self._lock:
+            stop = self.stop
+            self._hooks.append(hook)
+        if stop is not None:
+            hook(stop[1], stop[0] == "stopped")
+
+    def request_stop(self, status: str, reason: str) -> None:
+        with self._lock:
+            if self.stop is None or (status == "stopped" and self.stop[0] != "stopped"):
+                self.stop = (status, reason)
+            hooks = list(self._hooks)
+        for hook in hooks:
+            try:
+                hook(reason, status == "stopped")
+            except Exception:  # a stop hook must never keep the others from running
+                log.exception("stop hook of job %s failed", self.job_id)
+
+
+#: what a job does: returns its result (a dict) and the status it ended with
+Work = Callable[[JobContext], tuple[str, dict[str, Any]]]
+
+
+@dataclass
+class _Running:
+    job: dict[str, Any]
+    ctx: JobContext
+    thread: threading.Thread
+
+
+class JobManager:
+    def __init__(self, store: JobStore, hub: LiveHub) -> None:
+        self.store = store
+        self.hub = hub
+        self._lock = threading.Lock()
+        self._running: dict[str, _Running] = {}
+
+    def start(self, kind: str, device: str, request: dict[str, Any], work: Work) -> dict[str, Any]:
+        """Create the job and start it; :class:`Busy` when ``device`` already runs one."""
+        with self._lock:
+            running = self._running.get(device)
+            if running is not None:
+                raise Busy(device, self.store.get(running.job["id"]) or running.job)
+            job = self.store.create(kind, device, request)
+            ctx = JobContext(job["id"], device, self.store, self.hub)
+            thread = threading.Thread(target=self._run, args=(job, ctx, work), name=f"job-{job['id']}", daemon=True)
+            self._running[device] = _Running(job, ctx, thread)
+        thread.start()
+        return self.store.get(job["id"]) or job
+
+    def _run(self, job: dict[str, Any], ctx: JobContext, work: Work) -> None:
+        self.store.update(job["id"], status="running", started_utc=now_utc())
+        self.hub.job(ctx.device, ctx.live())
+        values: dict[str, Any]
+        try:
+            status, result = work(ctx)
+            values = {
+                "status": status,
+                "result": result,
+                "progress": 1.0 if status == "succeeded" else ctx.progress_value,
+            }
+            if status != "succeeded":
+                values["error"] = result.get("error") or result.get("aborted") or status
+        except JobStopped as exc:
+            values = {"status": ctx.stop[0] if ctx.stop else "cancelled", "error": str(exc)}
+        except BenchError as exc:
+            values = {"status": "failed", "error": str(exc)}
+        except Exception as exc:  # the service outlives a bug in a job: it is logged and the job says so
+            log.exception("job %s (%s) failed", job["id"], job["kind"])
+            values = {"status": "failed", "error": f"internal error: {type(exc).__name__}: {exc}"}
+        if ctx.stop is not None and values["status"] in ("succeeded", "aborted", "failed"):
+            values["status"] = ctx.stop[0]  # the operator's stop is why it ended, whatever the work made of it
+            values["error"] = ctx.stop[1]
+        values.update(finished_utc=now_utc(), message=ctx.message)
+        try:
+            self.store.update(job["id"], **values)
+        finally:
+            with self._lock:
+                self._running.pop(ctx.device, None)
+            self.hub.job(ctx.device, None)
+
+    def running(self) -> dict[str, int]:
+        """Device -> the id of the job that holds it."""
+        with self._lock:
+            return {device: r.job["id"] for device, r in self._running.items()}
+
+    def cancel(self, job_id: int, reason: str = "cancelled by the operator") -> bool:
+        """Ask job ``job_id`` to stop (False when it is not running)."""
+        with self._lock:
+            found = next((r for r in self._running.values() if r.job["id"] == job_id), None)
+        if found is None:
+            return False
+        found.ctx.request_stop("cancelled", reason)
+        return True
+
+    def estop(self, reason: str = "e-stop") -> list[int]:
+        """Stop every running job as ``stopped`` (its hooks e-stop its devices); returns their ids."""
+        with self._lock:
+            running = list(self._running.values())
+        for r in running:
+            r.ctx.request_stop("stopped", reason)
+        return [r.job["id"] for r in running]
+
+    def join(self, timeout_s: float) -> None:
+        """Wait for the running jobs to end (at shutdown, after they were asked to stop)."""
+        deadline = time.monotonic() + timeout_s
+        with self._lock:
+            threads = [r.thread for r in self._running.values()]
+        for t in threads:
+            t.join(max(0.0, deadline - time.monotonic()))

@@ -1,0 +1,242 @@
+"""The service's request and response bodies (pydantic), with the examples the OpenAPI page shows.
+
+A trial request is the trial spec's TOML (``trials/*.toml``, :mod:`bench.trials.spec`) as JSON,
+with the same ranges (:data:`bench.trials.spec.FIELD_BOUNDS`); unknown fields and NaN are refused
+with a 422 naming the field, and the cross-field checks (a take-off above the altitude limit …)
+are the spec module's own, answered the same way.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from bench.checks import MAX_SEED
+from bench.service.store import STATES
+from bench.trials.spec import FIELD_BOUNDS, MAX_OFFSET_M, MAX_PAYLOAD_KG
+from bench.trials.variants import VARIANTS
+
+#: a name of a shipped spec (``trials/NAME.toml``, ``sweeps/NAME.toml``): no path can be spelled with it
+SPEC_NAME = r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$"
+#: a recording's file name in the data folder
+RECORDING_NAME = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}\.mcap$"
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+def _bounded(key: str, description: str) -> Any:
+    lo, hi = FIELD_BOUNDS[key]
+    return Field(None, ge=lo, le=hi, description=description)
+
+
+Offset = Annotated[float, Field(ge=-MAX_OFFSET_M, le=MAX_OFFSET_M)]
+XY = Annotated[list[Offset], Field(min_length=2, max_length=2, description="body x (forward), y (right), m")]
+NED = Annotated[list[Annotated[float, Field(ge=-100.0, le=100.0)]], Field(min_length=3, max_length=3)]
+
+
+class PayloadIn(Strict):
+    """Mounted from the start, unknown to the flight controller."""
+
+    mass_kg: float | None = Field(None, ge=0.0, le=MAX_PAYLOAD_KG)
+    at_m: XY | None = None
+
+
+class FlightIn(Strict):
+    takeoff_alt_m: float | None = _bounded("takeoff_alt_m", "take-off altitude, m")
+    hover_s: float | None = _bounded("hover_s", "the offboard hold, s")
+    settle_hold_s: float | None = _bounded("settle_hold_s", "the hold's first seconds the summary leaves out, s")
+    waypoints_ned_m: list[NED] | None = Field(None, max_length=20, description="visited before the hold, NED m")
+
+
+class GraspIn(Strict):
+    """The object within the gripper's reach and the gripper's timing."""
+
+    mass_kg: float | None = Field(None, ge=0.0, le=MAX_PAYLOAD_KG)
+    at_m: XY | None = None
+    settle_s: float | None = _bounded("settle_s", "hover before the grab, s")
+    carry_s: float | None = _bounded("carry_s", "holding the object, s")
+    after_s: float | None = _bounded("after_s", "after the release, s")
+
+
+class LimitsIn(Strict):
+    geofence_m: float | None = _bounded("geofence_m", "horizontal, from home, m")
+    max_altitude_m: float | None = _bounded("max_altitude_m", "m")
+    max_tilt_deg: float | None = _bounded("max_tilt_deg", "a larger tilt aborts the trial (land), deg")
+
+
+class TrialRequest(Strict):
+    """A hover or grasp trial: a shipped spec (``base``) and/or the spec's fields, which override it."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        allow_inf_nan=False,
+        json_schema_extra={
+            "examples": [
+                {
+                    "kind": "hover",
+                    "vehicle": "morphing",
+                    "seed": 1,
+                    "payload": {"mass_kg": 1.0, "at_m": [0.0, 0.15]},
+                    "flight": {"takeoff_alt_m": 2.0, "hover_s": 20.0, "settle_hold_s": 8.0},
+                },
+                {"base": "grasp_drop", "kind": "grasp", "seed": 3},
+            ]
+        },
+    )
+
+    kind: Literal["hover", "grasp"] = "hover"
+    base: str | None = Field(None, pattern=SPEC_NAME, description="a spec in trials/ (e.g. hover_offset)")
+    vehicle: Literal[tuple(VARIANTS)] | None = None  # type: ignore[valid-type]
+    seed: int | None = Field(None, ge=0, le=MAX_SEED)
+    payload: PayloadIn | None = None
+    flight: FlightIn | None = None
+    grasp: GraspIn | None = None
+    limits: LimitsIn | None = None
+
+    def spec_doc(self) -> dict[str, Any]:
+        """The spec's TOML document (what ``parse_trial_spec`` reads), without ``base``."""
+        return self.model_dump(exclude_none=True, exclude={"base"})
+
+
+class CalibrationRequest(Strict):
+    """A stand sweep: a shipped sweep spec (``sweeps/NAME.toml``) or a whole spec as JSON."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        allow_inf_nan=False,
+        json_schema_extra={"examples": [{"sweep": "quick"}, {"sweep": "default", "activate": True}]},
+    )
+
+    sweep: str | None = Field(None, pattern=SPEC_NAME, description="a spec in sweeps/ (default: default)")
+    spec: dict[str, Any] | None = Field(None, description="a sweep spec's TOML as JSON (instead of sweep)")
+    activate: bool = Field(False, description="make the fit the current calibration if it passes the gates")
+    drop_outliers: bool = False
+
+
+class SweepRequest(Strict):
+    """The paper's hover grid (or a smaller one) in lockstep simulation."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        allow_inf_nan=False,
+        json_schema_extra={"examples": [{"grid": "paper_hover_grid", "workers": 2}]},
+    )
+
+    grid: str | None = Field(None, pattern=SPEC_NAME, description="a grid spec in sweeps/")
+    spec: dict[str, Any] | None = Field(None, description="a grid spec's TOML as JSON (instead of grid)")
+    workers: int | None = Field(None, ge=1, le=64)
+
+
+class Problem(BaseModel):
+    """Every 4xx: one line, and the field it is about."""
+
+    model_config = ConfigDict(
+        json_schema_extra={"examples": [{"detail": "payload.mass_kg: must be <= 3", "field": "payload.mass_kg"}]}
+    )
+
+    detail: str
+    field: str | None = None
+
+
+class JobOut(BaseModel):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "id": 7,
+                    "kind": "hover",
+                    "device": "vehicle",
+                    "status": "running",
+                    "created_utc": "2026-12-22T10:00:00.000Z",
+                    "started_utc": "2026-12-22T10:00:00.010Z",
+                    "finished_utc": None,
+                    "request": {"kind": "hover"},
+                    "progress": 0.4,
+                    "message": "12.0 s  hold",
+                    "result": None,
+                    "error": None,
+                    "recording": "job-7-hover.mcap",
+                }
+            ]
+        }
+    )
+
+    id: int
+    kind: str
+    device: str
+    status: Literal[STATES]  # type: ignore[valid-type]
+    created_utc: str
+    started_utc: str | None
+    finished_utc: str | None
+    request: dict[str, Any]
+    progress: float
+    message: str
+    result: dict[str, Any] | None
+    error: str | None
+    recording: str | None
+
+
+class RecordingOut(BaseModel):
+    name: str
+    size_bytes: int
+    modified_utc: str
+    job_id: int | None = None
+    metadata: dict[str, str] = Field(default_factory=dict)
+    topics: dict[str, int] = Field(default_factory=dict)
+    duration_s: float | None = None
+    rrd: bool = False
+
+
+class CalibrationOut(BaseModel):
+    name: str
+    gamma_w_per_n1_5: float
+    r2: float
+    n_points: int
+    status: str
+    current: bool
+    created_utc: str
+    source: str
+    stand_id: str
+
+
+class EstopOut(BaseModel):
+    """What the e-stop did (each device: sent, or why not) and how long the service took to do it."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "elapsed_ms": 1.8,
+                    "stand": "throttle to minimum and ESTOP sent",
+                    "vehicle": "landing (job 7)",
+                    "arms": "holding (job 7)",
+                    "jobs": [7],
+                }
+            ]
+        }
+    )
+
+    elapsed_ms: float
+    stand: str
+    vehicle: str
+    arms: str
+    jobs: list[int]
+
+
+class ParamDiffOut(BaseModel):
+    reference: str
+    differences: list[dict[str, Any]]
+    same: int
+
+
+class ParamPushOut(BaseModel):
+    confirmed: int
+    failed: dict[str, str]
+
+
+class ParamPullOut(BaseModel):
+    file: str
+    count: int
