@@ -541,6 +541,16 @@ CORPUS: list[Case] = [
     C("stand sim --seed -1", "seed"),
     C("stand sim --link {bad}/nowhere/x", "cannot make the link"),
     C("stand sim --link {bad}/afile", "not a symlink"),
+    # serve: refused at start, before anything listens
+    C("serve --host 0.0.0.0 --data sd", "--token", absent=("sd",)),
+    C("serve --port 0 --data sd", "--port", absent=("sd",)),
+    C("serve --port 70000 --data sd", "--port", absent=("sd",)),
+    C("serve --backend bogus --data sd", "--backend", absent=("sd",)),
+    C("serve --stand serial:///dev/x --data sd", "--stand goes with --backend hw", absent=("sd",)),
+    C("serve --backend hw --stand bogus://x --data sd", "unknown scheme"),
+    C("serve --token short --data sd", "--token", absent=("sd",)),
+    C("serve --backend replay --recording {bad}/missing.mcap --data sd", "missing.mcap", absent=("sd",)),
+    C("serve --data {bad}/afile", "not a folder"),
 ]
 #: every device command against every bad connection string
 for _command in ("stand identify", "stand tare", "stand monitor", "arms status", "arms scan", "calibrate -o out"):

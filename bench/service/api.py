@@ -52,8 +52,12 @@ SHUTDOWN_JOIN_S = 30.0
 
 P401: dict[int | str, dict[str, Any]] = {401: {"model": Problem, "description": "no or wrong bearer token"}}
 P404: dict[int | str, dict[str, Any]] = {404: {"model": Problem, "description": "no such thing"}}
-P409: dict[int | str, dict[str, Any]] = {409: {"model": Problem, "description": "the device is busy with another job, or the backend lacks it"}}
-P422: dict[int | str, dict[str, Any]] = {422: {"model": Problem, "description": "the body or a parameter is invalid (the field is named)"}}
+P409: dict[int | str, dict[str, Any]] = {
+    409: {"model": Problem, "description": "the device is busy with another job, or the backend lacks it"}
+}
+P422: dict[int | str, dict[str, Any]] = {
+    422: {"model": Problem, "description": "the body or a parameter is invalid (the field is named)"}
+}
 
 
 class Problemish(HTTPException):
@@ -63,10 +67,10 @@ class Problemish(HTTPException):
 
 
 def create_app(config: ServiceConfig) -> FastAPI:
+    devices = Devices(config)  # a bad connection string is refused before anything is written
     store = JobStore(config.data / "jobs.sqlite")
     hub = LiveHub()
     jobs = JobManager(store, hub)
-    devices = Devices(config)
     config.recordings.mkdir(parents=True, exist_ok=True)
     bearer = HTTPBearer(auto_error=False, description="the token `bench serve` was started with (or printed)")
 

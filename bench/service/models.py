@@ -191,9 +191,11 @@ class RecordingOut(BaseModel):
 
 
 class CalibrationOut(BaseModel):
+    """A record of the calibration store; ``r2`` is None for a record not fitted here (the paper's gamma)."""
+
     name: str
     gamma_w_per_n1_5: float
-    r2: float
+    r2: float | None
     n_points: int
     status: str
     current: bool

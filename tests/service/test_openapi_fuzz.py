@@ -1,0 +1,58 @@
+"""Schemathesis against the service's own OpenAPI: no 5xx, every answer as the schema documents it.
+
+The app runs in this process on the replay backend (its stand is a recording and it has no vehicle,
+so a generated request never starts a flight), with the token, so the operator routes are reached
+too and not just refused. ``POST /api/sweeps`` is left out: a valid body starts the paper's whole
+grid (117 flights, minutes of every core); its validation is tested in ``test_service_flow``.
+Bounded: :data:`EXAMPLES` requests per operation, derandomised (CI runs the same cases each time).
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from pathlib import Path
+
+import schemathesis
+from hypothesis import HealthCheck, settings
+from schemathesis.checks import not_a_server_error
+from schemathesis.specs.openapi.checks import (
+    content_type_conformance,
+    response_headers_conformance,
+    response_schema_conformance,
+    status_code_conformance,
+)
+
+from bench.service.api import create_app
+from bench.service.config import ServiceConfig
+from tests.service.conftest import TOKEN
+
+REPO = Path(__file__).resolve().parents[2]
+EXAMPLES = 20
+CHECKS = [
+    not_a_server_error,
+    status_code_conformance,
+    content_type_conformance,
+    response_headers_conformance,
+    response_schema_conformance,
+]
+
+
+def _app():
+    """The app on a data folder of its own, made once for the module (schemathesis reads its schema at import)."""
+    root = Path(tempfile.mkdtemp(prefix="bench-fuzz-"))
+    shutil.copytree(REPO / "calibrations" / "rotor", root / "store")
+    (root / "data" / "recordings").mkdir(parents=True)
+    shutil.copy(REPO / "recordings" / "stand_sweep.mcap", root / "data" / "recordings" / "stand_sweep.mcap")
+    return root, create_app(ServiceConfig(data=root / "data", token=TOKEN, backend="replay"))
+
+
+ROOT, APP = _app()
+schema = schemathesis.openapi.from_asgi("/openapi.json", APP).exclude(path="/api/sweeps", method="POST")
+
+
+@schema.parametrize()
+@settings(max_examples=EXAMPLES, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
+def test_no_server_error_and_no_schema_violation(case, monkeypatch) -> None:
+    monkeypatch.setenv("BENCH_CALIBRATION_DIR", str(ROOT / "store"))  # a copy: make-current writes in it
+    case.call_and_validate(headers={"Authorization": f"Bearer {TOKEN}"}, checks=CHECKS)
