@@ -12,6 +12,7 @@ MODULES = (
     "benchmarks.bench_dxl",
     "benchmarks.bench_stand",
     "benchmarks.bench_replay",
+    "benchmarks.bench_service",
 )
 
 

@@ -160,11 +160,17 @@ def create_app(config: ServiceConfig) -> FastAPI:
         return FileResponse(path)
 
     # --- the bench -----------------------------------------------------------------------------------
-    @app.get("/api/devices", dependencies=Reader, responses=P401, tags=["devices"])
-    def get_devices() -> dict[str, Any]:
+    @app.get("/api/devices", dependencies=Reader, responses={**P401, **P422}, tags=["devices"])
+    def get_devices(
+        probe: Annotated[bool, Query(description="also open each idle device and ask it how it is")] = False,
+    ) -> dict[str, Any]:
         """The backend in use, each device's connection state and health, and which job holds it."""
         live = hub.snapshot()
-        return devices.status(live.get("vehicle"), jobs.running())
+        running = jobs.running()
+        out = devices.status(live.get("vehicle"), running)
+        if probe:
+            out["probe"] = devices.probe(running)
+        return out
 
     @app.get("/api/specs", dependencies=Reader, responses=P401, tags=["jobs"])
     def get_specs() -> dict[str, list[str]]:

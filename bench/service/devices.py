@@ -15,6 +15,7 @@ replay    ``--recording`` (a stand sweep MCAP)         none: trials are refused 
 from __future__ import annotations
 
 import contextlib
+import math
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,8 +26,9 @@ from bench.devices.uri import parse
 from bench.errors import UserError
 from bench.service.config import ServiceConfig
 
-#: the simulated stand of the ``sim`` backend: 20x faster than real time, like ``bench calibrate``'s default
-SIM_STAND = "sim://?seed=1&time_scale=20"
+#: the simulated stand of the ``sim`` backend: 5x faster than real time (``bench calibrate`` runs it at 20x;
+#: the service shares its cores with a simulated flight, and a starved 20x stand trips its own timeouts)
+SIM_STAND = "sim://?seed=1&time_scale=5"
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_STAND_RECORDING = REPO / "recordings" / "stand_sweep.mcap"
 
@@ -113,6 +115,47 @@ class Devices:
             return "throttle to minimum and ESTOP sent to the port"
         return "no stand motor is running"
 
+    # --- probing the idle devices ----------------------------------------------------------------
+    def arms_url(self) -> str | None:
+        """The arm servos a probe opens: ``--arms`` on hw, a simulated bus on sim, none on replay."""
+        c = self.config
+        return c.arms_url if c.backend == "hw" else ("sim://" if c.backend == "sim" else None)
+
+    def probe(self, running: dict[str, int]) -> dict[str, Any]:
+        """Open each idle device and ask it how it is (a device a job holds is left alone)."""
+        from bench.connect import open_arms, open_stand
+
+        out: dict[str, Any] = {}
+        if "stand" in running:
+            out["stand"] = {"ok": None, "skipped": f"in use by job {running['stand']}"}
+        else:
+            try:
+                with open_stand(self.stand_url()) as stand:
+                    info = stand.info
+                    out["stand"] = {
+                        "ok": True,
+                        "id": info.stand_id,
+                        "firmware": info.firmware,
+                        "protocol": info.protocol_version,
+                    }
+            except UserError as exc:
+                out["stand"] = {"ok": False, "error": str(exc)}
+        url = self.arms_url()
+        if url is None:
+            out["arms"] = {"ok": None, "skipped": f"the {self.backend} backend has no servos"}
+        elif "vehicle" in running:
+            out["arms"] = {"ok": None, "skipped": f"in use by job {running['vehicle']}"}
+        else:
+            try:
+                with open_arms(url) as arms:
+                    st = arms.state()
+                out["arms"] = {"ok": not st.faulted, "servos": [_servo(r) for r in st.servos]}
+                if st.faults:
+                    out["arms"]["faults"] = [str(f) for f in st.faults]
+            except UserError as exc:
+                out["arms"] = {"ok": False, "error": str(exc)}
+        return out
+
     # --- status --------------------------------------------------------------------------------
     def status(self, vehicle_live: dict[str, Any] | None, running: dict[str, int]) -> dict[str, Any]:
         c = self.config
@@ -153,6 +196,19 @@ def _sample(s: Any) -> dict[str, Any]:
         "thrust_n": s.thrust_n,
         "electrical_power_w": s.electrical_power_w,
         "rpm": getattr(s, "rpm", None),
+    }
+
+
+def _servo(r: Any) -> dict[str, Any]:
+    return {
+        "servo_id": r.servo_id,
+        "arm": r.arm,
+        "responding": r.responding,
+        "theta_deg": round(math.degrees(r.theta_rad), 2),
+        "temperature_c": r.temperature_c,
+        "input_voltage_v": r.input_voltage_v,
+        "hardware_error": r.hardware_error,
+        "torque_enabled": r.torque_enabled,
     }
 
 

@@ -180,6 +180,23 @@ class JobOut(BaseModel):
 
 
 class RecordingOut(BaseModel):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "name": "job-7-hover.mcap",
+                    "size_bytes": 441230,
+                    "modified_utc": "2026-12-22T10:00:40+00:00",
+                    "job_id": 7,
+                    "metadata": {"trial": "hover", "vehicle": "morphing", "seed": "1"},
+                    "topics": {"/vehicle/rotors": 795, "/companion/estimate": 60},
+                    "duration_s": 15.9,
+                    "rrd": False,
+                }
+            ]
+        }
+    )
+
     name: str
     size_bytes: int
     modified_utc: str
@@ -192,6 +209,24 @@ class RecordingOut(BaseModel):
 
 class CalibrationOut(BaseModel):
     """A record of the calibration store; ``r2`` is None for a record not fitted here (the paper's gamma)."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "name": "20261222T100020Z-SIM-1",
+                    "gamma_w_per_n1_5": 8.945,
+                    "r2": 0.99994,
+                    "n_points": 8,
+                    "status": "accepted",
+                    "current": False,
+                    "created_utc": "2026-12-22T10:00:20Z",
+                    "source": "sweep",
+                    "stand_id": "BENCH/SIM-1#1",
+                }
+            ]
+        }
+    )
 
     name: str
     gamma_w_per_n1_5: float
@@ -229,16 +264,34 @@ class EstopOut(BaseModel):
 
 
 class ParamDiffOut(BaseModel):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "reference": "morphing_quad.params",
+                    "differences": [{"name": "MQ_MASS", "kind": "changed", "reference": "2", "vehicle": "2.2"}],
+                    "same": 120,
+                }
+            ]
+        }
+    )
+
     reference: str
     differences: list[dict[str, Any]]
     same: int
 
 
 class ParamPushOut(BaseModel):
+    model_config = ConfigDict(json_schema_extra={"examples": [{"confirmed": 121, "failed": {}}]})
+
     confirmed: int
     failed: dict[str, str]
 
 
 class ParamPullOut(BaseModel):
+    model_config = ConfigDict(
+        json_schema_extra={"examples": [{"file": "pulled-20261222T100000Z.params", "count": 121}]}
+    )
+
     file: str
     count: int

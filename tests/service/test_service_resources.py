@@ -1,0 +1,116 @@
+"""The service's other resources over HTTP: firmware parameters (on the simulated vehicle), cancelling
+a trial, a recording's .rrd (read back by Rerun's own reader), deleting, the calibration store; and
+the rules beyond loopback (every route and the live stream need the token)."""
+
+from __future__ import annotations
+
+import pytest
+from fastapi.testclient import TestClient
+from rerun import chunk as rerun_chunk
+from starlette.websockets import WebSocketDisconnect
+
+from bench.devices.vehicle.params_file import read_params
+from bench.service.api import create_app
+from bench.service.config import ServiceConfig
+from bench.sim.mavlink.params import FIRMWARE_PARAMS
+from tests.service.conftest import TOKEN, Service
+
+pytestmark = pytest.mark.slow
+
+
+def test_parameters_diff_push_pull_on_the_simulated_vehicle(service: Service) -> None:
+    firmware = read_params(FIRMWARE_PARAMS)  # the file the simulated autopilot ships with
+    with service.client() as c:
+        diff = c.get("/api/params/diff").json()
+        assert diff["differences"] == [] and diff["same"] == len(firmware)
+        assert c.post("/api/params/push").status_code == 401
+        pushed = c.post("/api/params/push", headers=service.auth).json()
+        assert pushed == {"confirmed": len(firmware), "failed": {}}
+        assert (service.data / "sim-vehicle.params").is_file()  # the simulated vehicle's memory
+        pulled = c.post("/api/params/pull", headers=service.auth).json()
+    assert pulled["count"] == len(firmware)
+    names = [e.name for e in read_params(service.data / "params" / pulled["file"])]
+    assert names == [e.name for e in firmware]
+
+
+def test_cancel_lands_a_trial_and_its_recording_converts_to_rerun(service: Service) -> None:
+    with service.client() as c:
+        job = c.post("/api/trials", json={"kind": "hover", "flight": {"hover_s": 60}}, headers=service.auth).json()
+        service.live(lambda m: (m.get("vehicle") or {}).get("phase") == "hold")
+        assert c.post(f"/api/jobs/{job['id']}/cancel").status_code == 401
+        assert c.post(f"/api/jobs/{job['id']}/cancel", headers=service.auth).status_code == 200
+        done = service.wait_job(job["id"])
+        assert done["status"] == "cancelled" and done["result"]["landed"] is True
+        assert c.post(f"/api/jobs/{job['id']}/cancel", headers=service.auth).status_code == 409  # not running
+        name = done["recording"]
+        rrd = c.get(f"/api/recordings/{name}/rrd")
+        assert rrd.status_code == 200
+    path = service.data / "recordings" / name.replace(".mcap", ".rrd")
+    assert path.read_bytes() == rrd.content
+    entities = {chunk.entity_path for chunk in rerun_chunk.RrdReader(path).stream()}
+    assert {"/plots/rotor_thrust_n", "/plots/arm_theta_deg/measured", "/world/vehicle/arms"} <= entities
+    with service.client() as c:
+        assert c.delete(f"/api/recordings/{name}").status_code == 401
+        assert (service.data / "recordings" / name).is_file()
+        assert c.delete(f"/api/recordings/{name}", headers=service.auth).status_code == 204
+        assert not (service.data / "recordings" / name).exists() and not path.exists()
+        assert c.get(f"/api/recordings/{name}").status_code == 404
+        assert c.get("/api/jobs/999999").status_code == 404
+
+
+def test_the_calibration_store_lists_and_makes_current(service: Service) -> None:
+    with service.client() as c:
+        job = c.post("/api/calibrations", json={"sweep": "quick"}, headers=service.auth).json()
+        done = service.wait_job(job["id"])
+        assert done["status"] == "succeeded"
+        name = done["result"]["record"].removesuffix(".toml")
+        records = {r["name"]: r for r in c.get("/api/calibrations").json()}
+        assert records[name]["status"] == "accepted" and not records[name]["current"]
+        assert c.post(f"/api/calibrations/{name}/current").status_code == 401
+        made = c.post(f"/api/calibrations/{name}/current", headers=service.auth)
+        assert made.status_code == 200 and made.json()["current"] is True
+        assert (service.store / "current.toml").read_text().count(name) == 1
+        assert c.post("/api/calibrations/nosuch/current", headers=service.auth).status_code == 404
+
+
+def test_beyond_loopback_every_route_and_the_stream_need_the_token(tmp_path) -> None:
+    app = create_app(ServiceConfig(data=tmp_path, host="0.0.0.0", token=TOKEN))
+    with TestClient(app) as c:
+        assert c.get("/api/devices").status_code == 401
+        assert c.get("/api/jobs").status_code == 401
+        assert c.get("/api/devices", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 200
+        assert c.post("/api/estop").status_code == 200  # stopping never needs it
+        with pytest.raises(WebSocketDisconnect) as closed, c.websocket_connect("/api/live") as ws:
+            ws.receive_text()
+        assert closed.value.code == 1008
+        with c.websocket_connect(f"/api/live?token={TOKEN}") as ws:
+            assert '"seq"' in ws.receive_text()
+
+
+def test_a_hover_grid_as_a_job(service: Service) -> None:
+    grid = {
+        "name": "two",
+        "payload": {"distances_m": [0.15], "directions": ["+y"]},
+        "runs": {"variants": ["fixed", "morphing"], "seeds": [3]},
+        "flight": {"duration_s": 20.0, "hold_s": 6.0},
+        "grasp": {"enabled": False},
+    }
+    with service.client() as c:
+        bad = c.post("/api/sweeps", json={"spec": {**grid, "runs": {"seeds": [-1]}}}, headers=service.auth)
+        assert bad.status_code == 422 and bad.json()["field"].startswith("runs.seeds")
+        job = c.post("/api/sweeps", json={"spec": grid, "workers": 2}, headers=service.auth)
+        assert job.status_code == 202, job.text
+    done = service.wait_job(job.json()["id"], timeout_s=180)
+    assert done["status"] == "succeeded", done
+    assert (done["result"]["total"], done["result"]["flown"], done["result"]["crashed"]) == (2, 2, 0)
+    rows = (service.data / "jobs" / str(done["id"]) / "results.csv").read_text().splitlines()
+    assert len(rows) == 1 + 2  # a header and the two runs
+
+
+def test_a_probe_opens_the_idle_devices_through_their_drivers(service: Service) -> None:
+    with service.client() as c:
+        probe = c.get("/api/devices", params={"probe": "true"}).json()["probe"]
+    assert probe["stand"]["ok"] is True and probe["stand"]["id"].endswith("SIM-1")  # the stand said who it is
+    servos = probe["arms"]["servos"]
+    assert [s["arm"] for s in servos] == [1, 2, 3, 4] and all(s["responding"] for s in servos)
+    assert probe["arms"]["ok"] is True
