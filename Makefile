@@ -27,8 +27,9 @@ $(CHROMIUM):
 demo: $(STAMP)
 	$(BIN)/bench showcase --out demo-out
 
+# two workers: one flies the real-time flights one after another, the other runs the rest (tests/conftest.py)
 test: $(STAMP) $(CHROMIUM)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
 lint: $(STAMP)
 	$(BIN)/ruff check bench tests benchmarks

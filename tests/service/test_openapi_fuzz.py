@@ -13,8 +13,9 @@ import shutil
 import tempfile
 from pathlib import Path
 
+import pytest
 import schemathesis
-from hypothesis import HealthCheck, settings
+from hypothesis import HealthCheck, given, settings
 from schemathesis.checks import not_a_server_error
 from schemathesis.specs.openapi.checks import (
     content_type_conformance,
@@ -51,8 +52,18 @@ ROOT, APP = _app()
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP).exclude(path="/api/sweeps", method="POST")
 
 
-@schema.parametrize()
-@settings(max_examples=EXAMPLES, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
-def test_no_server_error_and_no_schema_violation(case, monkeypatch) -> None:
+#: one test per operation (schemathesis's own parametrize gives them one node id, which pytest-xdist
+#: would run once for all)
+OPERATIONS = [result.ok() for result in schema.get_all_operations()]
+
+
+@pytest.mark.parametrize("operation", OPERATIONS, ids=[op.label for op in OPERATIONS])
+def test_no_server_error_and_no_schema_violation(operation, monkeypatch) -> None:
     monkeypatch.setenv("BENCH_CALIBRATION_DIR", str(ROOT / "store"))  # a copy: make-current writes in it
-    case.call_and_validate(headers={"Authorization": f"Bearer {TOKEN}"}, checks=CHECKS)
+
+    @given(case=operation.as_strategy())
+    @settings(max_examples=EXAMPLES, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
+    def run(case) -> None:
+        case.call_and_validate(headers={"Authorization": f"Bearer {TOKEN}"}, checks=CHECKS)
+
+    run()
