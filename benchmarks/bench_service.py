@@ -9,7 +9,9 @@ from __future__ import annotations
 import statistics
 import tempfile
 import time
+from functools import partial
 from pathlib import Path
+from typing import Any
 
 import httpx
 
@@ -19,6 +21,10 @@ from tests.service.conftest import TOKEN, long_sweep, start_service, stop_servic
 IDLE_N = 100
 FLIGHTS = 3
 READS_PER_FLIGHT = 20
+
+
+def _stand_of(job_id: int, message: dict[str, Any]) -> bool:
+    return bool((message.get("stand") or {}).get("job") == job_id)
 
 
 def _ms(c: httpx.Client, method: str, path: str) -> tuple[float, httpx.Response]:
@@ -45,7 +51,7 @@ def main(write: bool = True) -> dict[str, list[float]]:
                     trial = c.post("/api/trials", json={"kind": "hover", "flight": {"hover_s": 60}}, headers=auth)
                     svc.live(lambda m: (m.get("vehicle") or {}).get("phase") == "hold")
                     cal = c.post("/api/calibrations", json={"spec": long_sweep(60)}, headers=auth).json()["id"]
-                    svc.live(lambda m, cal=cal: (m.get("stand") or {}).get("job") == cal)
+                    svc.live(partial(_stand_of, cal))
                     for _ in range(READS_PER_FLIGHT):
                         got["devices busy"].append(_ms(c, "GET", "/api/devices")[0])
                     ms, r = _ms(c, "POST", "/api/estop")

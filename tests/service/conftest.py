@@ -26,7 +26,8 @@ START_TIMEOUT_S = 30.0
 def free_tcp_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+        port: int = s.getsockname()[1]
+        return port
 
 
 @dataclass
@@ -49,7 +50,7 @@ class Service:
         deadline = time.monotonic() + timeout_s
         with self.client() as c:
             while time.monotonic() < deadline:
-                job = c.get(f"/api/jobs/{job_id}").json()
+                job: dict[str, Any] = c.get(f"/api/jobs/{job_id}").json()
                 if job["status"] not in ("queued", "running"):
                     return job
                 time.sleep(0.3)
