@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import gc
 import os
+import signal
 import socket
 import sys
 import threading
@@ -197,6 +198,10 @@ def show_native(replay: Replay) -> None:
     stream.disconnect()
 
 
+#: how long stopping the web viewer waits for the data's server to close, s
+DISCONNECT_TIMEOUT_S = 5.0
+
+
 def serve_web(replay: Replay, web_port: int, on_ready: Callable[[str], None] | None = None) -> None:
     """Serve the data (gRPC, on a free port) and the web viewer (on ``web_port``) on localhost until
     Ctrl-C; ``on_ready(url)`` once both are up, with the page's URL (the data's address in it)."""
@@ -205,14 +210,24 @@ def serve_web(replay: Replay, web_port: int, on_ready: Callable[[str], None] | N
     write(replay, stream)
     stream.flush()
     rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=grpc_url)
-    if on_ready is not None:
-        on_ready(f"http://localhost:{web_port}/?url={urllib.parse.quote(grpc_url, safe='')}")
+    # our own Ctrl-C handler, set after the viewer's servers started and before the URL is shown: a
+    # Ctrl-C right after the URL is then never lost between the print and the wait
+    stop = threading.Event()
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, lambda *_: stop.set()) if main else None
     try:
-        threading.Event().wait()  # until Ctrl-C
+        if on_ready is not None:
+            on_ready(f"http://localhost:{web_port}/?url={urllib.parse.quote(grpc_url, safe='')}")
+        while not stop.wait(0.5):  # until Ctrl-C
+            pass
     except KeyboardInterrupt:
         pass
     finally:
-        stream.disconnect()
+        if main:
+            signal.signal(signal.SIGINT, previous)
+        closing = threading.Thread(target=stream.disconnect, daemon=True)
+        closing.start()
+        closing.join(DISCONNECT_TIMEOUT_S)  # a viewer that never reads must not keep the command running
 
 
 def _free_port() -> int:
