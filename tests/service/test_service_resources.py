@@ -114,3 +114,35 @@ def test_a_probe_opens_the_idle_devices_through_their_drivers(service: Service) 
     servos = probe["arms"]["servos"]
     assert [s["arm"] for s in servos] == [1, 2, 3, 4] and all(s["responding"] for s in servos)
     assert probe["arms"]["ok"] is True
+
+
+def test_cancelling_a_hover_grid_keeps_the_runs_it_flew(service: Service) -> None:
+    grid = {
+        "name": "six",
+        "payload": {"distances_m": [0.05, 0.10, 0.15], "directions": ["+y"]},
+        "runs": {"variants": ["fixed", "morphing"], "seeds": [3]},
+        "flight": {"duration_s": 20.0, "hold_s": 6.0},
+        "grasp": {"enabled": False},
+    }
+    with service.client() as c:
+        job = c.post("/api/sweeps", json={"spec": grid, "workers": 1}, headers=service.auth).json()
+        service.live(lambda m: "[1/6]" in ((m["jobs"].get("simulator") or {}).get("message") or ""), timeout_s=120)
+        assert c.post(f"/api/jobs/{job['id']}/cancel", headers=service.auth).status_code == 200
+    done = service.wait_job(job["id"], timeout_s=120)
+    assert done["status"] == "cancelled", done
+    runs = list((service.data / "jobs" / str(job["id"]) / "runs").glob("*.json"))
+    assert 1 <= len(runs) < 6  # what was flown is kept (a rerun skips it); the rest was not flown
+
+
+def test_a_grasp_trial_through_the_service_follows_the_grab_and_the_drop(service: Service) -> None:
+    body = {"base": "grasp_drop", "kind": "grasp", "grasp": {"settle_s": 8.0, "carry_s": 12.0, "after_s": 6.0}}
+    with service.client() as c:
+        job = c.post("/api/trials", json=body, headers=service.auth)
+        assert job.status_code == 202, job.text
+    done = service.wait_job(job.json()["id"], timeout_s=120)
+    assert done["status"] == "succeeded", done
+    grab, drop = done["result"]["events"]
+    # the vehicle is 2.0 kg and the object in the spec 0.5 kg: the estimate follows both events
+    assert (grab["event"], drop["event"]) == ("grab", "drop")
+    assert grab["mass_after_kg"] == pytest.approx(2.5, rel=0.05)
+    assert drop["mass_after_kg"] == pytest.approx(2.0, rel=0.05)
