@@ -102,11 +102,6 @@ class CompanionShell:
         parameter is pushed (thread-safe, returns at once; the loop's own thread holds the arms)."""
         self._frozen = self._frozen or reason
 
-    @property
-    def frozen(self) -> str | None:
-        """Why the arms were frozen (:meth:`freeze`), or None."""
-        return self._frozen
-
     def run(self, duration_s: float | None = None) -> ShellStats:
         """Loop until :meth:`stop` (or ``duration_s``); the arms hold where they are at the end."""
         end = None if duration_s is None else self._clock() + duration_s

@@ -220,8 +220,6 @@ def serve_web(replay: Replay, web_port: int, on_ready: Callable[[str], None] | N
             on_ready(f"http://localhost:{web_port}/?url={urllib.parse.quote(grpc_url, safe='')}")
         while not stop.wait(0.5):  # until Ctrl-C
             pass
-    except KeyboardInterrupt:
-        pass
     finally:
         if main:
             signal.signal(signal.SIGINT, previous)

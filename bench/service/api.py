@@ -111,13 +111,11 @@ def create_app(config: ServiceConfig) -> FastAPI:
             headers=exc.headers,
         )
 
-    @app.exception_handler(Busy)
-    async def _busy(_request: Request, exc: Busy) -> JSONResponse:
-        return JSONResponse({"detail": str(exc), "field": exc.field}, status_code=409)
+    async def _conflict(_request: Request, exc: Exception) -> JSONResponse:
+        return JSONResponse({"detail": str(exc), "field": getattr(exc, "field", None)}, status_code=409)
 
-    @app.exception_handler(NoDevice)
-    async def _nodevice(_request: Request, exc: NoDevice) -> JSONResponse:
-        return JSONResponse({"detail": str(exc), "field": exc.field}, status_code=409)
+    app.add_exception_handler(Busy, _conflict)  # a device held by a job
+    app.add_exception_handler(NoDevice, _conflict)  # a device the backend lacks
 
     @app.exception_handler(UserError)
     async def _user(_request: Request, exc: UserError) -> JSONResponse:
@@ -128,8 +126,11 @@ def create_app(config: ServiceConfig) -> FastAPI:
         return JSONResponse({"detail": str(exc), "field": getattr(exc, "field", None)}, status_code=409)
 
     # --- who may do what --------------------------------------------------------------------------
+    def _token_ok(given: str) -> bool:
+        return secrets.compare_digest(given.encode(), config.token.encode())
+
     def _check(credentials: HTTPAuthorizationCredentials | None) -> None:
-        if credentials is None or not secrets.compare_digest(credentials.credentials.encode(), config.token.encode()):
+        if credentials is None or not _token_ok(credentials.credentials):
             raise Problemish(
                 401,
                 "needs Authorization: Bearer TOKEN (the token bench serve printed or was given)",
@@ -184,6 +185,8 @@ def create_app(config: ServiceConfig) -> FastAPI:
         Needs no token and never waits on a device."""
         t0 = time.perf_counter()
         running = jobs.running()
+        # the stand first, straight: a sweep's own stop hook sends the same two lines again (harmless),
+        # and with no sweep running this is the only path that reaches the stand (hw: the port)
         stand = devices.stand_estop("e-stop")
         ids = jobs.estop("e-stop")
         flying = running.get("vehicle")
@@ -439,7 +442,7 @@ def create_app(config: ServiceConfig) -> FastAPI:
     )
     def params_diff() -> dict[str, Any]:
         """The vehicle's parameters against ``firmware_params/morphing_quad.params``."""
-        _vehicle_free(jobs)
+        jobs.check_free("vehicle")
         return P.diff(devices)
 
     @app.post(
@@ -451,7 +454,7 @@ def create_app(config: ServiceConfig) -> FastAPI:
     )
     def params_push() -> dict[str, Any]:
         """Set ``firmware_params/morphing_quad.params`` on the vehicle, each confirmed by its echo."""
-        _vehicle_free(jobs)
+        jobs.check_free("vehicle")
         return P.push(devices)
 
     @app.post(
@@ -463,7 +466,7 @@ def create_app(config: ServiceConfig) -> FastAPI:
     )
     def params_pull() -> dict[str, Any]:
         """Read every parameter of the vehicle into ``DATA/params/pulled-TIME.params``."""
-        _vehicle_free(jobs)
+        jobs.check_free("vehicle")
         return P.pull(devices)
 
     # --- the live stream ---------------------------------------------------------------------------
@@ -475,7 +478,7 @@ def create_app(config: ServiceConfig) -> FastAPI:
             auth = ws.headers.get("authorization", "")
             token = ws.query_params.get("token", "")
             given = auth.removeprefix("Bearer ").strip() or token
-            if not secrets.compare_digest(given.encode(), config.token.encode()):
+            if not _token_ok(given):
                 await ws.close(code=1008, reason="needs the bearer token")
                 return
         await ws.accept()
@@ -487,16 +490,9 @@ def create_app(config: ServiceConfig) -> FastAPI:
                     await ws.close(code=1013, reason="too slow: dropped" if client.dropped else "service stopping")
                     return
                 await ws.send_text(text)
-                client.sent += 1
         except (WebSocketDisconnect, RuntimeError):
             pass
         finally:
             hub.unsubscribe(client)
 
     return app
-
-
-def _vehicle_free(jobs: JobManager) -> None:
-    running = jobs.running()
-    if "vehicle" in running:
-        raise Problemish(409, f"the vehicle is busy: job {running['vehicle']} is flying", "device")

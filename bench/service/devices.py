@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from bench.devices.stand.base import Stand
+from bench.devices.stand.base import Sample, Stand
 from bench.devices.uri import parse
 from bench.errors import UserError
 from bench.service.config import ServiceConfig
@@ -168,7 +168,7 @@ class Devices:
                 connected=True,
                 id=stand.info.stand_id,
                 link=stand.stats.as_dict(),
-                last_sample=_sample(sample) if sample is not None else None,
+                last_sample=stand_sample(sample) if sample is not None else None,
             )
         else:
             stand_state["connected"] = False
@@ -184,18 +184,14 @@ class Devices:
         return {"backend": c.backend, "stand": stand_state, "vehicle": vehicle, "arms": arms}
 
 
-def stand_live(sample: Any) -> dict[str, Any]:
-    """The live stream's ``stand`` section from a stand :class:`~bench.devices.stand.base.Sample`."""
-    return _sample(sample)
-
-
-def _sample(s: Any) -> dict[str, Any]:
+def stand_sample(s: Sample) -> dict[str, Any]:
+    """A stand :class:`~bench.devices.stand.base.Sample` as the device status and the live stream show it."""
     return {
         "t_s": s.t_s,
         "throttle_us": s.throttle_us,
         "thrust_n": s.thrust_n,
         "electrical_power_w": s.electrical_power_w,
-        "rpm": getattr(s, "rpm", None),
+        "rpm": s.rpm,
     }
 
 

@@ -121,9 +121,7 @@ class JobManager:
     def start(self, kind: str, device: str, request: dict[str, Any], work: Work) -> dict[str, Any]:
         """Create the job and start it; :class:`Busy` when ``device`` already runs one."""
         with self._lock:
-            running = self._running.get(device)
-            if running is not None:
-                raise Busy(device, self.store.get(running.job["id"]) or running.job)
+            self._check_free(device)
             job = self.store.create(kind, device, request)
             ctx = JobContext(job["id"], device, self.store, self.hub)
             thread = threading.Thread(target=self._run, args=(job, ctx, work), name=f"job-{job['id']}", daemon=True)
@@ -161,6 +159,16 @@ class JobManager:
             with self._lock:
                 self._running.pop(ctx.device, None)
             self.hub.job(ctx.device, None)
+
+    def check_free(self, device: str) -> None:
+        """:class:`Busy` when a job holds ``device`` (for work on it that is a request, not a job)."""
+        with self._lock:
+            self._check_free(device)
+
+    def _check_free(self, device: str) -> None:
+        running = self._running.get(device)
+        if running is not None:
+            raise Busy(device, self.store.get(running.job["id"]) or running.job)
 
     def running(self) -> dict[str, int]:
         """Device -> the id of the job that holds it."""

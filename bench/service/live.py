@@ -28,7 +28,6 @@ QUEUE_DEPTH = int(RATE_HZ)
 class Client:
     queue: asyncio.Queue[str | None] = field(default_factory=lambda: asyncio.Queue(QUEUE_DEPTH))
     dropped: bool = False
-    sent: int = 0
 
 
 class LiveHub:

@@ -24,6 +24,8 @@ RECORDING_NAME = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}\.mcap$"
 
 
 class Strict(BaseModel):
+    """Unknown fields and NaN are refused (a subclass's own ``model_config`` is merged with this one)."""
+
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
@@ -71,8 +73,6 @@ class TrialRequest(Strict):
     """A hover or grasp trial: a shipped spec (``base``) and/or the spec's fields, which override it."""
 
     model_config = ConfigDict(
-        extra="forbid",
-        allow_inf_nan=False,
         json_schema_extra={
             "examples": [
                 {
@@ -105,8 +105,6 @@ class CalibrationRequest(Strict):
     """A stand sweep: a shipped sweep spec (``sweeps/NAME.toml``) or a whole spec as JSON."""
 
     model_config = ConfigDict(
-        extra="forbid",
-        allow_inf_nan=False,
         json_schema_extra={"examples": [{"sweep": "quick"}, {"sweep": "default", "activate": True}]},
     )
 
@@ -120,8 +118,6 @@ class SweepRequest(Strict):
     """The paper's hover grid (or a smaller one) in lockstep simulation."""
 
     model_config = ConfigDict(
-        extra="forbid",
-        allow_inf_nan=False,
         json_schema_extra={"examples": [{"grid": "paper_hover_grid", "workers": 2}]},
     )
 

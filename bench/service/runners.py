@@ -15,9 +15,9 @@ from typing import Any
 
 from bench.connect import open_stand
 from bench.errors import SpecError, UserError
-from bench.service.devices import Devices, stand_live
+from bench.service.devices import Devices, stand_sample
 from bench.service.jobs import JobContext, Work
-from bench.service.models import CalibrationRequest, SweepRequest, TrialRequest
+from bench.service.models import SPEC_NAME, CalibrationRequest, SweepRequest, TrialRequest
 from bench.service.store import JobStore, plain
 from bench.tomlspec import read_toml
 from bench.trials.calibration.spec import SweepSpec, load_sweep_spec, parse_sweep_spec
@@ -35,7 +35,7 @@ LIVE_STAND_HZ = 20.0
 def shipped(folder: Path, name: str, what: str, field: str) -> Path:
     """``folder/NAME.toml`` of a shipped spec; a name is never a path (the pattern has no / or ..)."""
     path = folder / f"{name}.toml"
-    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}", name) or not path.is_file():
+    if not re.fullmatch(SPEC_NAME, name) or not path.is_file():
         known = ", ".join(sorted(p.stem for p in folder.glob("*.toml")))
         raise SpecError(f"{field}: no {what} named {name!r} (there are: {known})", field=field)
     return path
@@ -119,7 +119,6 @@ def calibration_work(req: CalibrationRequest, devices: Devices, store: JobStore)
         with open_stand(url, limits=spec.limits, slew_us_per_s=spec.slew_us_per_s, watchdog_s=spec.watchdog_s) as stand:
             ctx.on_stop(lambda reason, _estop: stand.estop(reason))
             devices.stand_opened(stand, ctx.job_id)
-            store.update(ctx.job_id, recording=None)
             try:
                 with _stand_to_live(stand, ctx):
                     outcome = calibrate_stand(
@@ -160,7 +159,7 @@ def _stand_to_live(stand: Any, ctx: JobContext) -> Iterator[None]:
         while not done.wait(1.0 / LIVE_STAND_HZ):
             sample = getattr(stand, "last_sample", None)
             if sample is not None:
-                ctx.hub.update("stand", {"job": ctx.job_id, **stand_live(sample)})
+                ctx.hub.update("stand", {"job": ctx.job_id, **stand_sample(sample)})
 
     thread = threading.Thread(target=pump, name="stand-live", daemon=True)
     thread.start()

@@ -106,7 +106,8 @@ class TrialControl:
             self._loop, self._abort, self._shell = loop, abort, shell
             pending, self._pending = self._pending, None
         if pending is not None:
-            self._stop(*pending[:1], freeze=pending[1])
+            reason, freeze = pending
+            self._stop(reason, freeze=freeze)
 
     def _detach(self) -> None:
         with self._lock:
@@ -292,6 +293,7 @@ def _live_sample(f: _Flight, state: Any, companion: Companion | None, now: float
         out["rotor_thrust_n"] = [float(v) for v in flight.rotor_thrust_n] if flight is not None else None
         theta = companion.theta_meas_rad if companion is not None else None
     out["theta_deg"] = [math.degrees(t) for t in theta] if theta is not None else None
+    out["faulted_arms"] = list(companion.faulted_arms) if companion is not None else []
     good = companion.last_good if companion is not None else None
     out["estimate"] = (
         {"mass_kg": good.estimate.mass_kg, "cog_xy_m": [float(v) for v in good.estimate.cog_body_m[:2]]}

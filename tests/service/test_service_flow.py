@@ -97,6 +97,7 @@ def test_a_calibration_and_a_hover_to_completion_followed_live(service: Service,
     vehicle = [m["vehicle"] for m in seen if m.get("vehicle") and m["vehicle"]["job"] == trial_id]
     assert len(vehicle) > 20
     assert all(len(v["rotor_thrust_n"]) == 4 and len(v["theta_deg"]) == 4 for v in vehicle)
+    assert all(v["faulted_arms"] == [] for v in vehicle)  # every servo of the twin answered
     assert {v["phase"] for v in vehicle} >= {"hold"}
     hovering = [v for v in vehicle if v["phase"] == "hold"]
     # hovering, the four thrusts carry the vehicle: their sum is m g (2.0 kg, no payload) within 10 %
