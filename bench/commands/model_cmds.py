@@ -18,6 +18,7 @@ from rich import box
 from rich.console import Console
 from rich.table import Table
 
+from bench.bounds import FLIGHT_PAYLOAD
 from bench.errors import InfeasiblePayload
 from bench.model.geometry import X_CONFIG_RAD
 from bench.model.metrics import MorphologyFigures, evaluate
@@ -82,6 +83,11 @@ def _fmt4(values: np.ndarray, digits: int) -> str:
     return "/".join(f"{v + 0.0:.{digits}f}" for v in values)
 
 
+def _flight_payload(mass_kg: float, at_m: tuple[float, float]) -> Payload:
+    """The payload of ``--payload-mass`` / ``--payload-at`` inside what the bench flies (bench.bounds)."""
+    return Payload(FLIGHT_PAYLOAD.check_mass("--payload-mass", mass_kg), FLIGHT_PAYLOAD.check_at("--payload-at", at_m))
+
+
 def morphology(
     payload_mass: Annotated[float, typer.Option("--payload-mass", help="Payload mass, kg.")] = 0.0,
     payload_at: Annotated[
@@ -102,10 +108,10 @@ def morphology(
 ) -> None:
     """The optimal arm angles for a payload (max efficiency, then controllability), beside the X configuration."""
     from bench.model.morphology import evaluate_morphology, optimal_morphology
-    from bench.model.morphology.result import thrust_violation, validate_payload
+    from bench.model.morphology.result import thrust_violation
 
     spec = _spec(vehicle, no_spacing)
-    payload = validate_payload(Payload(payload_mass, payload_at))
+    payload = _flight_payload(payload_mass, payload_at)
     t0 = time.perf_counter()  # a method whose answer cannot fly raises (exit 2): it is never printed
     if theta_deg is not None:
         result = evaluate_morphology(spec, np.radians(np.asarray(theta_deg, dtype=float)), payload)
@@ -171,10 +177,10 @@ def demo(
 ) -> None:
     """Optimal morphologies for the paper's payload grid (+x, +y, diagonal; 0-20 cm) against the X configuration."""
     from bench.model.morphology import optimal_morphology, paper_payload_cases
-    from bench.model.morphology.result import thrust_violation, validate_payload
+    from bench.model.morphology.result import thrust_violation
 
     spec = _spec(vehicle, no_spacing)
-    validate_payload(Payload(payload_mass, (0.0, 0.0)))
+    _flight_payload(payload_mass, (0.0, 0.0))
     table = Table(
         title=f"optimal morphology vs X configuration, {payload_mass:g} kg payload "
         f"(gamma {spec.rotor.gamma_w_per_n1_5:g} W/N^1.5)",

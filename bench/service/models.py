@@ -12,9 +12,10 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from bench.bounds import FLIGHT_PAYLOAD
 from bench.checks import MAX_SEED
 from bench.service.store import STATES
-from bench.trials.spec import FIELD_BOUNDS, MAX_OFFSET_M, MAX_PAYLOAD_KG
+from bench.trials.spec import FIELD_BOUNDS
 from bench.trials.variants import VARIANTS
 
 #: a name of a shipped spec (``trials/NAME.toml``, ``sweeps/NAME.toml``): no path can be spelled with it
@@ -34,7 +35,7 @@ def _bounded(key: str, description: str) -> Any:
     return Field(None, ge=lo, le=hi, description=description)
 
 
-Offset = Annotated[float, Field(ge=-MAX_OFFSET_M, le=MAX_OFFSET_M)]
+Offset = Annotated[float, Field(ge=-FLIGHT_PAYLOAD.offset_max_m, le=FLIGHT_PAYLOAD.offset_max_m)]
 XY = Annotated[list[Offset], Field(min_length=2, max_length=2, description="body x (forward), y (right), m")]
 NED = Annotated[list[Annotated[float, Field(ge=-100.0, le=100.0)]], Field(min_length=3, max_length=3)]
 
@@ -42,7 +43,7 @@ NED = Annotated[list[Annotated[float, Field(ge=-100.0, le=100.0)]], Field(min_le
 class PayloadIn(Strict):
     """Mounted from the start, unknown to the flight controller."""
 
-    mass_kg: float | None = Field(None, ge=0.0, le=MAX_PAYLOAD_KG)
+    mass_kg: float | None = Field(None, ge=FLIGHT_PAYLOAD.mass_min_kg, le=FLIGHT_PAYLOAD.mass_max_kg)
     at_m: XY | None = None
 
 
@@ -56,7 +57,7 @@ class FlightIn(Strict):
 class GraspIn(Strict):
     """The object within the gripper's reach and the gripper's timing."""
 
-    mass_kg: float | None = Field(None, ge=0.0, le=MAX_PAYLOAD_KG)
+    mass_kg: float | None = Field(None, ge=FLIGHT_PAYLOAD.mass_min_kg, le=FLIGHT_PAYLOAD.mass_max_kg)
     at_m: XY | None = None
     settle_s: float | None = _bounded("settle_s", "hover before the grab, s")
     carry_s: float | None = _bounded("carry_s", "holding the object, s")

@@ -58,20 +58,21 @@ def test_given_angles_that_cannot_fly_are_refused() -> None:
 
 
 def test_the_x_column_says_it_cannot_hover_instead_of_showing_numbers() -> None:
-    args = ["morphology", "--payload-mass", "1", "--payload-at", "0.5", "0"]
+    args = ["morphology", "--payload-mass", "1", "--payload-at", "0.3", "0.3"]
     shown = runner.invoke(app, args, env={"COLUMNS": "200"})
     assert shown.exit_code == 0, shown.output
-    assert "cannot hover: rotors 2, 3 < 0 N" in shown.output and "-0.566" not in shown.output
+    assert "cannot hover: rotor 3 < 0 N" in shown.output and "-2.151" not in shown.output
     doc = json.loads(runner.invoke(app, [*args, "--json"]).output)
     x = doc["x_config"]
-    assert x["feasible"] is False and "rotors 2, 3" in x["infeasible"]
+    assert x["feasible"] is False and "rotor 3 would need -2.15 N" in x["infeasible"]
     assert x["power_w"] is None and x["flight_time_min"] is None and x["efficiency"] is None
     assert min(doc["thrust_n"]) >= 0.0  # the answer itself flies
 
 
 def test_demo_refuses_a_grid_it_cannot_carry_and_shows_one_it_can() -> None:
-    refused = runner.invoke(app, ["demo", "--payload-mass", "5"])
+    refused = runner.invoke(app, ["demo", "--payload-mass", "3"])
     assert refused.exit_code == 1 and isinstance(refused.exception, InfeasiblePayload)  # main(): status 2
-    assert "7 of 15 cases" in str(refused.exception) and refused.output == ""
+    assert "1 of 15 cases" in str(refused.exception) and "(diag 20 cm)" in str(refused.exception)
+    assert refused.output == ""
     shown = runner.invoke(app, ["demo", "--payload-mass", "1"], env={"COLUMNS": "200"})
     assert shown.exit_code == 0 and "X cannot hover" not in shown.output

@@ -95,10 +95,12 @@ def test_demo_covers_the_paper_grid():
 @pytest.mark.parametrize(
     ("args", "needle"),
     [
-        (["--payload-mass", "-1", "--payload-at", "0.1", "0"], "payload mass"),
-        (["--payload-mass", "nan"], "payload mass"),
+        (["--payload-mass", "-1", "--payload-at", "0.1", "0"], "--payload-mass: must be >= 0 kg"),
+        (["--payload-mass", "nan"], "--payload-mass: must be a finite number"),
+        (["--payload-mass", "3.5"], "--payload-mass: must be <= 3 kg"),  # bench.bounds.FLIGHT_PAYLOAD
+        (["--payload-mass", "1", "--payload-at", "0.8", "0"], "--payload-at[0]: must be <= 0.3 m"),
         (["--payload-mass", "1", "--theta-deg", "45", "45", "45", "95"], "outside the travel"),
-        (["--payload-mass", "1", "--payload-at", "0.8", "0"], "every morphology"),
+        (["--payload-mass", "3", "--payload-at", "0.3", "0"], "every morphology"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_status_2(args, needle):

@@ -9,8 +9,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from bench.bounds import MODEL_PAYLOAD, PayloadBounds
 from bench.checks import short
-from bench.errors import InvalidMorphology, InvalidPayload
+from bench.errors import InvalidMorphology
 from bench.model.geometry import FloatArray, neighbour_spacing_m, rotor_positions_body_m
 from bench.model.metrics import MorphologyFigures, evaluate
 from bench.model.vehicle import Payload, VehicleSpec
@@ -103,32 +104,14 @@ def thrust_violation(thrust_n: npt.ArrayLike, max_thrust_n: float) -> ThrustViol
     return ThrustViolation(tuple(i + 1 for i in bad), tuple(float(f[i]) for i in bad), float(max_thrust_n))
 
 
-#: the largest payload mass and distance from the body centre the model takes: far past what any
-#: morphology carries (6.15 kg at the centre, 0.45 m out for 1.5 kg), so a number beyond is a typo,
-#: refused before it overflows the figures
-MAX_PAYLOAD_KG = 100.0
-MAX_PAYLOAD_OFFSET_M = 10.0
-
-
-def validate_payload(payload: Payload) -> Payload:
-    """A payload with a finite mass in [0, 100] kg and a position within 10 m (else InvalidPayload)."""
+def validate_payload(payload: Payload, bounds: PayloadBounds = MODEL_PAYLOAD) -> Payload:
+    """A payload with a finite mass and position inside ``bounds`` (default: what the model takes,
+    :data:`bench.bounds.MODEL_PAYLOAD`), else InvalidPayload naming ``payload_mass_kg`` or ``payload_pos_body_m``."""
     m = payload.mass_kg
-    if not isinstance(m, (int, float, np.floating)) or not math.isfinite(m):
-        raise InvalidPayload(f"payload mass must be a finite number of kg, got {short(m)}", field="payload_mass_kg")
-    if not 0 <= m <= MAX_PAYLOAD_KG:
-        raise InvalidPayload(f"payload mass must be in 0..{MAX_PAYLOAD_KG:g} kg, got {m:.6g}", field="payload_mass_kg")
-    pos = tuple(payload.pos_body_m)
-    if len(pos) != 2 or not all(isinstance(v, (int, float, np.floating)) and math.isfinite(v) for v in pos):
-        raise InvalidPayload(
-            f"payload position must be two finite numbers (x, y) in m, got {short(pos)}", field="payload_pos_body_m"
-        )
-    if max(abs(pos[0]), abs(pos[1])) > MAX_PAYLOAD_OFFSET_M:
-        raise InvalidPayload(
-            f"payload position ({pos[0]:.6g}, {pos[1]:.6g}) m is more than {MAX_PAYLOAD_OFFSET_M:g} m "
-            "from the body centre",
-            field="payload_pos_body_m",
-        )
-    return Payload(float(m), (float(pos[0]), float(pos[1])))
+    mass = bounds.check_mass("payload_mass_kg", float(m) if isinstance(m, np.floating) else m)
+    pos = tuple(float(v) if isinstance(v, np.floating) else v for v in payload.pos_body_m)
+    x, y = bounds.check_at("payload_pos_body_m", pos)
+    return Payload(mass, (x, y))
 
 
 def validate_theta(spec: VehicleSpec, theta_rad: npt.ArrayLike, *, check_spacing: bool = True) -> FloatArray:
