@@ -14,13 +14,13 @@ own opener. The grammar is :mod:`bench.devices.uri`'s; the ``sim://`` options of
   ``fault_magnitude``, ``fault_channel`` (:class:`bench.sim.stand.SimFault`);
 * arms: ``baud``, ``retries``, ``latency_ms``, ``calibration``, ``seed``, ``link`` and the line faults
   ``drop``, ``corrupt``, ``garbage`` (probabilities);
-* vehicle: ``seed``, ``speed``, ``vehicle=morphing|fixed``, ``controller=adaptive|conventional``,
-  ``payload_mass``, ``payload_at=X,Y``, ``pickup_mass``, ``pickup_at=X,Y``, ``noise=0|1``.
+* vehicle: the options of :func:`bench.sim.build.sim_spec`: ``seed``, ``speed``, ``vehicle=morphing|fixed``,
+  ``controller=adaptive|conventional``, ``firmware=modified``, ``payload_mass``, ``payload_at=X,Y``,
+  ``pickup_mass``, ``pickup_at=X,Y``, ``noise=0|1``.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import AsyncIterator, Sequence
 from contextlib import asynccontextmanager
@@ -40,8 +40,10 @@ from bench.devices.vehicle.base import FlightLimits, Vehicle
 from bench.devices.vehicle.hw import VehicleLink
 from bench.errors import BadConnectionString, UserError
 from bench.model.vehicle import VehicleSpec
+from bench.sim.build import SimSpec, build_sim, sim_spec
 from bench.sim.dxl.bus import DxlBusSim, start_dxl_bus
-from bench.sim.sitl import Sitl, SitlConfig, build_sitl
+from bench.sim.mavlink.server import FrameRecorder
+from bench.sim.sitl import SimDevice, Sitl
 from bench.sim.stand.faults import SimFault
 from bench.sim.stand.server import IDLE_W_DEFAULT, SimStand, start_sim_stand
 from bench.telemetry.recorder import Recorder
@@ -65,6 +67,7 @@ VEHICLE_SIM_OPTIONS = (
     "speed",
     "vehicle",
     "controller",
+    "firmware",
     "payload_mass",
     "payload_at",
     "pickup_mass",
@@ -198,29 +201,32 @@ async def open_vehicle(
             yield vehicle
         return
     cs.check_options(VEHICLE_SIM_OPTIONS)
-    async with sim_link(_sitl_config(cs), recorder=recorder, limits=limits, timeout_s=timeout_s) as (link, _sitl):
+    async with sim_link(_sim_spec(cs), recorder=recorder, limits=limits, timeout_s=timeout_s) as (link, _sitl):
         yield link
 
 
 @asynccontextmanager
 async def sim_link(
-    config: SitlConfig,
+    spec: SimSpec,
     *,
+    devices: Sequence[SimDevice] = (),
+    frames: FrameRecorder | None = None,
     recorder: Recorder | None = None,
     limits: FlightLimits = FlightLimits(),
     timeout_s: float = 15.0,
-    extra_mavlink: Sequence[str] = (),
+    extra_links: Sequence[str] = (),
 ) -> AsyncIterator[tuple[VehicleLink, Sitl]]:
-    """Run the simulated autopilot of ``config`` in this process on a free UDP port, with a link to it.
+    """Run the simulated autopilot of ``spec`` in this process on a free UDP port, with a link to it.
 
-    ``config.mavlink`` is replaced by that endpoint and ``extra_mavlink`` (e.g. a companion's
-    ``udpout://`` endpoint); ``config.recorder`` (the sim's MAVLink
-    frames) and ``recorder`` (the link's commands and telemetry) may be the same recorder.
+    The spec's links are replaced by that endpoint and ``extra_links`` (e.g. a companion's
+    ``udpout://`` endpoint); ``devices`` are served beside it, ``frames`` gets the sim's MAVLink
+    frames and ``recorder`` the link's commands and telemetry (they may be the same recorder).
     The sim runs on its own thread; leaving the block closes the link, then stops the sim.
     """
     port = free_udp_port()
     own = f"udpout://127.0.0.1:{port}"
-    sitl, _unused_params = build_sitl(dataclasses.replace(config, mavlink=(own, *extra_mavlink)))
+    sitl = build_sim(spec.with_links((own, *extra_links)), devices=devices, recorder=frames).sitl
+    assert sitl is not None  # it has links
     try:
         with sitl:
             link = await VehicleLink.connect(
@@ -232,19 +238,26 @@ async def sim_link(
         sitl.close()  # idempotent; also when starting the sim thread failed
 
 
-def _sitl_config(cs: ConnectionString) -> SitlConfig:
-    noise = cs.int_option("noise", 1, ge=0, le=1)
-    return SitlConfig(
-        vehicle=cs.option("vehicle", "morphing"),  # type: ignore[arg-type]  # build_sitl checks it
-        controller=cs.option("controller"),  # type: ignore[arg-type]
-        payload_mass_kg=cs.float_option("payload_mass", 0.0),
-        payload_at_m=_xy(cs, "payload_at"),
-        pickup_mass_kg=cs.float_option("pickup_mass", 0.0),
-        pickup_at_m=_xy(cs, "pickup_at"),
-        speed=cs.float_option("speed", 1.0),
-        seed=cs.int_option("seed", 0, ge=0, le=MAX_SEED),
-        noise=noise == 1,
-    )
+def _sim_spec(cs: ConnectionString) -> SimSpec:
+    """The spec of a ``sim://`` vehicle's options (BadConnectionString naming the one that is wrong)."""
+    try:
+        return sim_spec(
+            vehicle=cs.option("vehicle", "morphing") or "morphing",
+            controller=cs.option("controller"),
+            firmware=cs.option("firmware", "modified") or "modified",
+            payload_mass=cs.float_option("payload_mass", 0.0),
+            payload_at=_xy(cs, "payload_at"),
+            pickup_mass=cs.float_option("pickup_mass", 0.0),
+            pickup_at=_xy(cs, "pickup_at"),
+            speed=cs.float_option("speed", 1.0),
+            seed=cs.int_option("seed", 0, ge=0, le=MAX_SEED),
+            noise=cs.int_option("noise", 1, ge=0, le=1) == 1,
+            links=(),
+        )
+    except BadConnectionString:
+        raise
+    except UserError as exc:
+        raise BadConnectionString(f"{cs.shown}: {exc}", field=exc.field) from None
 
 
 def _xy(cs: ConnectionString, name: str) -> tuple[float, float]:

@@ -16,7 +16,7 @@ BENCH = Path(__file__).resolve().parents[1] / "bench"
 
 #: bottom to top; each entry: the layer's name and the module prefixes it holds
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("ground", ("bench.errors", "bench.checks", "bench.files", "bench.tomlspec")),
+    ("ground", ("bench.errors", "bench.checks", "bench.bounds", "bench.files", "bench.tomlspec")),
     ("model", ("bench.model",)),
     ("vehicles", ("bench.vehicles",)),
     ("telemetry", ("bench.telemetry",)),
@@ -105,7 +105,7 @@ def test_the_check_fails_on_an_upward_import(module: str, source: str) -> None:
 
 
 def test_the_check_allows_downward_and_sideways_imports() -> None:
-    assert violations({"bench.connect": "from bench.sim.sitl import build_sitl\nfrom bench.devices import uri\n"}) == []
+    assert violations({"bench.connect": "from bench.sim.build import build_sim\nfrom bench.devices import uri\n"}) == []
     assert (
         violations({"bench.devices.stand.open": "from .hw import SerialStand\nfrom bench.errors import UserError\n"})
         == []

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import signal
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -14,18 +13,16 @@ import typer
 from bench.errors import ParamError, UserError
 
 if TYPE_CHECKING:
+    from bench.sim.build import SimSpec
     from bench.sim.mavlink.server import FrameRecorder
-    from bench.sim.sitl import SimDevice, SitlConfig
+    from bench.sim.sitl import SimDevice
 
-VEHICLES = ("morphing", "fixed")
-CONTROLLERS = ("adaptive", "conventional")
+#: the option of :func:`bench.sim.build.sim_spec` -> this command's flag (for the error messages)
+FLAGS = {"links": "--mavlink", "params": "--params"}
 
 
-def _choice(name: str, value: str | None, choices: tuple[str, ...]) -> str | None:
-    """``value`` if it is one of ``choices`` (None passes), else a one-line UserError."""
-    if value is not None and value not in choices:
-        raise UserError(f"--{name} must be one of {', '.join(choices)}, got {value!r}", field=name)
-    return value
+def _flag(option: str) -> str:
+    return FLAGS.get(option, "--" + option.replace("_", "-"))
 
 
 def sim(
@@ -70,22 +67,27 @@ def sim(
     lockstep: Annotated[
         float | None,
         typer.Option(
-            help="batch run without the wall clock or MAVLink: SECONDS of simulated flight (arm, take off "
-            "to MIS_TAKEOFF_ALT, hold) as fast as possible, then print the hold error"
+            help="batch run without the wall clock or MAVLink: the hover trial (take off, SECONDS at the "
+            "hover point, land) as fast as possible, then print the hold's error over the last half"
         ),
     ] = None,
 ) -> None:
     """Run the simulated vehicle in real time behind MAVLink until Ctrl-C or SIGTERM."""
-    from bench.sim.sitl import DEFAULT_ENDPOINTS, SitlConfig, build_sitl
+    from bench.sim.build import DEFAULT_LINKS, build_sim, sim_spec
 
-    base = SitlConfig(
-        vehicle=_choice("vehicle", vehicle, VEHICLES),  # type: ignore[arg-type]
-        controller=_choice("controller", controller, CONTROLLERS),  # type: ignore[arg-type]
-        payload_mass_kg=payload_mass,
-        payload_at_m=payload_at,
+    spec = sim_spec(
+        vehicle=vehicle,
+        controller=controller,
+        payload_mass=payload_mass,
+        payload_at=payload_at,
+        pickup_mass=pickup_mass,
+        pickup_at=pickup_at,
+        speed=speed,
         seed=seed,
-        params_file=params,
+        params=params,
         noise=noise,
+        links=() if lockstep is not None else (mavlink or DEFAULT_LINKS),
+        label=_flag,
     )
     if lockstep is not None:
         if mavlink or dxl_link or stand_link:
@@ -93,19 +95,14 @@ def sim(
                 "--lockstep runs without the wall clock: it takes no --mavlink, --dxl-link or --stand-link",
                 field="lockstep",
             )
-        _run_lockstep(base, lockstep, record)
+        _run_lockstep(spec, lockstep, record)
         return
 
-    config = dataclasses.replace(
-        base,
-        mavlink=mavlink or DEFAULT_ENDPOINTS,
-        pickup_mass_kg=pickup_mass,
-        pickup_at_m=pickup_at,
-        speed=speed,
-        devices=_devices(dxl_link, stand_link, vehicle, seed),
-    )
-    with _recorder(record, params) as config.recorder:
-        sitl, added = build_sitl(config)
+    served = _devices(dxl_link, stand_link, vehicle, seed)
+    with _recorder(record, params) as frames:
+        sim = build_sim(spec, devices=served, recorder=frames)
+        sitl, added = sim.sitl, sim.unused_params
+        assert sitl is not None  # the spec has links
         if added:
             typer.echo(
                 f"warning: {len(added)} parameters of {params} are not in the firmware; served but unused: "
@@ -133,18 +130,22 @@ def sim(
     )
 
 
-def _run_lockstep(config: SitlConfig, duration_s: float, record: Path | None) -> None:
-    """``bench sim --lockstep``: a (recorded) batch hover, as fast as the machine goes."""
-    from bench.trials.lockstep_hover import run_lockstep_hover
+def _run_lockstep(sim: SimSpec, hover_s: float, record: Path | None) -> None:
+    """``bench sim --lockstep``: the hover trial in lockstep (recorded), as fast as the machine goes."""
+    from bench.trials.lockstep import fly_lockstep
+    from bench.trials.spec import lockstep_hover_spec
 
-    hover = run_lockstep_hover(config, duration_s, record)
-    result = hover.run
+    flown = fly_lockstep(lockstep_hover_spec(sim, hover_s), record=record, params=sim.params_file, noise=sim.noise)
+    run, summary = flown.run, flown.summary
+    rms = summary.get("position_error_rms_3d_m")
+    held = f"hold error {100.0 * rms:.2f} cm RMS over the last half" if rms is not None else "no hold"
     typer.echo(
-        f"lockstep: {result.sim_time_s:.1f} s simulated in {result.wall_time_s:.2f} s "
-        f"({result.real_time_factor:.1f}x real time); hold error {100.0 * hover.hold_error_rms_m:.2f} cm RMS "
-        f"over the last half; crash: {result.crashed or 'none'}" + (f"; recorded to {record}" if record else "")
+        f"lockstep: {run.sim_time_s:.1f} s simulated in {run.wall_time_s:.2f} s "
+        f"({run.real_time_factor:.1f}x real time); {held}; crash: {run.crashed or 'none'}"
+        + (f"; aborted: {flown.flight.aborted}" if flown.flight.aborted and not run.crashed else "")
+        + (f"; recorded to {record}" if record else "")
     )
-    if result.crashed:
+    if run.crashed or flown.flight.aborted:
         raise typer.Exit(1)
 
 

@@ -29,11 +29,12 @@ def _client(devices: Devices) -> Iterator[ParamClient]:
         with ParamClient.connect(url, timeout_s=TIMEOUT_S) as client:
             yield client
         return
-    from bench.sim.sitl import SitlConfig, build_sitl
+    from bench.sim.build import build_sim, sim_spec
 
     port = free_udp_port()
     memory = devices.sim_params if devices.sim_params.is_file() else None
-    sitl, _added = build_sitl(SitlConfig(mavlink=[f"udpin://127.0.0.1:{port}"], noise=False, params_file=memory))
+    sitl = build_sim(sim_spec(links=(f"udpin://127.0.0.1:{port}",), noise=False, params=memory)).sitl
+    assert sitl is not None  # it has a link
     with sitl, ParamClient.connect(f"udpout://127.0.0.1:{port}", timeout_s=TIMEOUT_S) as client:
         yield client
 

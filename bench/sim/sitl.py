@@ -11,7 +11,7 @@ Extra simulated devices (the Dynamixel bus, the thrust stand) attach as :class:`
 started before the loop (their connection text goes in the ready line), polled in the loop
 thread after every service tick, stopped after it.
 
-:func:`build_sitl` turns a :class:`SitlConfig` (what ``bench sim`` parses) into a runner.
+:func:`bench.sim.build.build_sim` makes one from a :class:`~bench.sim.build.SimSpec`.
 """
 
 from __future__ import annotations
@@ -20,23 +20,16 @@ import select
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 from types import TracebackType
-from typing import TYPE_CHECKING, Literal, Protocol
+from typing import TYPE_CHECKING, Protocol
 
-from bench.checks import MAX_SEED, check_int, check_number
-from bench.errors import UserError
-from bench.model.vehicle import Payload
-from bench.sim.mavlink.endpoint import EndpointAddress, UdpEndpoint
-from bench.sim.mavlink.params import FIRMWARE_PARAMS, ParamTable
-from bench.sim.mavlink.server import FrameRecorder, MavlinkServer
+from bench.checks import check_number
+from bench.sim.mavlink.server import MavlinkServer
 
 if TYPE_CHECKING:
     from bench.sim.vehicle.vehicle import SimVehicle
 
-#: PX4 SITL's default links: offboard API (MAVSDK) on 14540, ground station on 14550
-DEFAULT_ENDPOINTS = ("udpout://127.0.0.1:14540", "udpout://127.0.0.1:14550")
 MIN_SPEED, MAX_SPEED = 0.05, 50.0
 
 
@@ -170,90 +163,3 @@ class Sitl:
         for device in self.devices:
             device.stop()
         self.server.close()
-
-
-@dataclass
-class SitlConfig:
-    """Everything ``bench sim`` takes."""
-
-    mavlink: Sequence[str] = DEFAULT_ENDPOINTS
-    vehicle: Literal["morphing", "fixed"] = "morphing"
-    controller: Literal["adaptive", "conventional"] | None = None
-    payload_mass_kg: float = 0.0
-    payload_at_m: tuple[float, float] = (0.0, 0.0)
-    #: an object within the gripper's reach (grabbed by DO_GRIPPER), kg and body x, y in m
-    pickup_mass_kg: float = 0.0
-    pickup_at_m: tuple[float, float] = (0.0, 0.0)
-    speed: float = 1.0
-    seed: int = 0
-    params_file: Path | None = None
-    noise: bool = True
-    recorder: FrameRecorder | None = None
-    devices: Sequence[SimDevice] = field(default_factory=tuple)
-
-
-def _payload(what: str, mass_kg: float, at_m: tuple[float, float]) -> Payload | None:
-    """A validated payload (None for mass 0): 0..10 kg within +-1 m of the body centre."""
-    if not 0.0 <= mass_kg <= 10.0:
-        raise UserError(f"{what} mass {mass_kg:g} kg is outside 0..10 kg", field=f"{what}_mass")
-    if len(at_m) != 2 or not all(abs(v) <= 1.0 for v in at_m):
-        raise UserError(f"{what} position {tuple(at_m)} m is outside +-1 m", field=f"{what}_at")
-    return Payload(float(mass_kg), (float(at_m[0]), float(at_m[1]))) if mass_kg > 0 else None
-
-
-def check_config(config: SitlConfig) -> tuple[Payload | None, Payload | None]:
-    """The numbers of ``config`` checked (UserError naming the one that is wrong): seed, speed,
-    payload and pickup; returns the payload and the pickup. Callers run it before they create
-    anything (a recording), so bad input leaves nothing behind."""
-    check_int("seed", config.seed, ge=0, le=MAX_SEED)
-    check_number("speed", config.speed, ge=MIN_SPEED, le=MAX_SPEED)
-    return _payload("payload", config.payload_mass_kg, config.payload_at_m), _payload(
-        "pickup", config.pickup_mass_kg, config.pickup_at_m
-    )
-
-
-def build_vehicle(config: SitlConfig) -> tuple[SimVehicle, ParamTable, list[str]]:
-    """The simulated vehicle of ``config`` with the firmware parameters (UserError on bad input).
-
-    Also returns the parameter table and the names ``config.params_file`` holds that the
-    firmware file lacks.
-    """
-    from bench.sim.vehicle.params import DEFAULT_PARAMS
-    from bench.sim.vehicle.vehicle import SimVehicle
-
-    payload, pickup = check_config(config)
-    table, added = ParamTable.load(FIRMWARE_PARAMS, config.params_file)
-    vehicle = SimVehicle(
-        params={k: v for k, v in table.values().items() if k in DEFAULT_PARAMS},
-        vehicle=config.vehicle,
-        controller=config.controller,
-        payload=payload,
-        seed=config.seed,
-        noise=config.noise,
-    )
-    if pickup is not None:
-        vehicle.set_pickup(pickup)
-    return vehicle, table, added
-
-
-def build_sitl(config: SitlConfig) -> tuple[Sitl, list[str]]:
-    """Open the endpoints and make the vehicle, server and runner (UserError on bad input).
-
-    Also returns the names ``config.params_file`` holds that the firmware file lacks: they are
-    served over MAVLink but the simulated firmware does not use them.
-    """
-    if not config.mavlink:
-        raise UserError("give at least one --mavlink endpoint", field="mavlink")
-    check_config(config)
-    addresses = [EndpointAddress.parse(text) for text in config.mavlink]
-    vehicle, table, added = build_vehicle(config)
-    endpoints: list[UdpEndpoint] = []
-    try:
-        for address in addresses:
-            endpoints.append(UdpEndpoint(address))
-    except BaseException:
-        for ep in endpoints:
-            ep.close()
-        raise
-    server = MavlinkServer(vehicle, endpoints, table, recorder=config.recorder, uid=0x4D510000 + config.seed)
-    return Sitl(vehicle, server, speed=config.speed, devices=config.devices), added

@@ -21,7 +21,8 @@ import numpy as np
 
 from bench.devices.uri import free_udp_port
 from bench.sim.attached import DxlBusDevice
-from bench.sim.sitl import Sitl, SitlConfig, build_sitl
+from bench.sim.build import build_sim, sim_spec
+from bench.sim.sitl import Sitl
 from bench.telemetry.reader import open_recording
 from bench.telemetry.recorder import Recorder
 from bench.trials.recording import SnapshotDevice
@@ -41,7 +42,7 @@ class SimBench:
 
 
 @contextlib.contextmanager
-def sim_bench(tmp_path: Path, truth_record: Path | None = None, **config) -> Iterator[SimBench]:
+def sim_bench(tmp_path: Path, truth_record: Path | None = None, **options) -> Iterator[SimBench]:
     """The simulated vehicle with two MAVLink endpoints (script, companion) and the servo twin;
     with ``truth_record`` the simulator's own topics (``/sim/truth`` ...) are recorded there."""
     p_script, p_companion = free_udp_port(), free_udp_port()
@@ -51,10 +52,9 @@ def sim_bench(tmp_path: Path, truth_record: Path | None = None, **config) -> Ite
         if truth_record is not None:
             rec = stack.enter_context(Recorder(truth_record))
             devices.append(SnapshotDevice(rec, 20.0))
-        cfg = SitlConfig(
-            mavlink=(f"udpout://127.0.0.1:{p_script}", f"udpout://127.0.0.1:{p_companion}"), devices=devices, **config
-        )
-        sitl, _ = build_sitl(cfg)
+        links = (f"udpout://127.0.0.1:{p_script}", f"udpout://127.0.0.1:{p_companion}")
+        sitl = build_sim(sim_spec(links=links, **options), devices=devices).sitl
+        assert sitl is not None
         stack.enter_context(sitl)
         yield SimBench(sitl, dxl, f"udpin://127.0.0.1:{p_script}", f"udpin://127.0.0.1:{p_companion}", dxl.link_path)
 

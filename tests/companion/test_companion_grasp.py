@@ -58,7 +58,7 @@ def test_the_estimate_and_the_arms_follow_a_grab_and_a_drop(tmp_path):
     marks: dict = {}
     record, sim_record = tmp_path / "companion.mcap", tmp_path / "sim.mcap"
     with sim_bench(
-        tmp_path, truth_record=sim_record, pickup_mass_kg=PICKUP.mass_kg, pickup_at_m=PICKUP.pos_body_m, seed=5
+        tmp_path, truth_record=sim_record, pickup_mass=PICKUP.mass_kg, pickup_at=PICKUP.pos_body_m, seed=5
     ) as bench:
         with companion_process(bench, record) as proc:
             asyncio.run(_grasp(bench.script_url, marks, settle_s=12.0, carry_s=16.0, after_s=16.0))
@@ -103,7 +103,7 @@ def test_the_estimate_and_the_arms_follow_a_grab_and_a_drop(tmp_path):
 def test_a_silent_servo_mid_flight_is_held_and_recorded(tmp_path):
     record = tmp_path / "companion.mcap"
     marks: dict = {}
-    with sim_bench(tmp_path, payload_mass_kg=1.0, payload_at_m=(0.0, 0.15), seed=4) as bench:
+    with sim_bench(tmp_path, payload_mass=1.0, payload_at=(0.0, 0.15), seed=4) as bench:
         with TruthSampler(bench) as truth, companion_process(bench, record) as proc:
 
             async def fly() -> None:

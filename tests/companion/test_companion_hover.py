@@ -48,7 +48,7 @@ async def _hover(url: str, hold_s: float, marks: dict) -> None:
 def test_takeoff_with_an_unmodelled_payload_and_no_companion(tmp_path):
     """PX4's hover-thrust estimator in the simulated firmware: 1 kg it does not know about."""
     marks: dict = {}
-    with sim_bench(tmp_path, payload_mass_kg=PAYLOAD.mass_kg, payload_at_m=PAYLOAD.pos_body_m, seed=3) as bench:
+    with sim_bench(tmp_path, payload_mass=PAYLOAD.mass_kg, payload_at=PAYLOAD.pos_body_m, seed=3) as bench:
         with TruthSampler(bench) as truth:
             asyncio.run(_hover(bench.script_url, 6.0, marks))
         params = bench.sitl.vehicle.params
@@ -63,7 +63,7 @@ def test_takeoff_with_an_unmodelled_payload_and_no_companion(tmp_path):
 def test_companion_estimates_morphs_and_updates_the_flight_controller(tmp_path):
     marks: dict = {}
     record = tmp_path / "companion.mcap"
-    with sim_bench(tmp_path, payload_mass_kg=PAYLOAD.mass_kg, payload_at_m=PAYLOAD.pos_body_m, seed=3) as bench:
+    with sim_bench(tmp_path, payload_mass=PAYLOAD.mass_kg, payload_at=PAYLOAD.pos_body_m, seed=3) as bench:
         with TruthSampler(bench) as truth, companion_process(bench, record) as proc:
             asyncio.run(_hover(bench.script_url, 22.0, marks))
             fc_params = dict(bench.sitl.vehicle.params)

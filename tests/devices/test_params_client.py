@@ -10,15 +10,15 @@ from bench.devices.uri import free_udp_port
 from bench.devices.vehicle.param_client import ParamClient, mavutil_device
 from bench.devices.vehicle.params_file import ParamEntry, read_params
 from bench.errors import BadConnectionString, DeviceTimeout
+from bench.sim.build import build_sim, sim_spec
 from bench.sim.mavlink.params import FIRMWARE_PARAMS
-from bench.sim.sitl import SitlConfig, build_sitl
 
 
 @pytest.fixture(scope="module")
 def sitl():
     """The sim listening on udpin (the client sends first, as to a Pixhawk's companion port)."""
     port = free_udp_port()
-    runner, _added = build_sitl(SitlConfig(mavlink=[f"udpin://127.0.0.1:{port}"], noise=False))
+    runner = build_sim(sim_spec(links=[f"udpin://127.0.0.1:{port}"], noise=False)).sitl
     with runner:
         yield runner, port
 

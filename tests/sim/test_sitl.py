@@ -1,4 +1,5 @@
-"""The real-time runner: catch-up without drift, speed scaling, attached devices."""
+"""The simulated bench from its spec (bench.sim.build): the spec's checks, and the real-time runner's
+catch-up without drift, speed scaling and attached devices."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import pytest
 
 from bench.devices.uri import free_udp_port
 from bench.errors import UserError
-from bench.sim.sitl import SitlConfig, build_sitl
+from bench.sim.build import build_sim, sim_spec
 
 
 class ScriptedClock:
@@ -23,8 +24,10 @@ class ScriptedClock:
         return self.times[self.i - 1]
 
 
-def runner_with(clock: ScriptedClock, **config):
-    sitl, _ = build_sitl(SitlConfig(mavlink=[f"udpout://127.0.0.1:{free_udp_port()}"], noise=False, **config))
+def runner_with(clock: ScriptedClock, devices=(), **options):
+    sitl = build_sim(
+        sim_spec(links=[f"udpout://127.0.0.1:{free_udp_port()}"], noise=False, **options), devices=devices
+    ).sitl
     sitl._clock = clock
     sitl.server._clock = clock
     clock.runner = sitl
@@ -80,17 +83,42 @@ def test_devices_are_started_polled_in_the_loop_and_stopped():
 
 
 @pytest.mark.parametrize(
-    "config, match",
+    "options, field",
     [
         ({"speed": 0.0}, "speed"),
         ({"speed": float("nan")}, "speed"),
         ({"seed": -1}, "seed"),
-        ({"mavlink": []}, "at least one"),
-        ({"payload_mass_kg": float("nan")}, "payload mass"),
-        ({"pickup_mass_kg": 1.0, "pickup_at_m": (0.0, 3.0)}, "pickup position"),
+        ({"vehicle": "blimp"}, "vehicle"),
+        ({"controller": "pid"}, "controller"),
+        ({"firmware": "ardupilot"}, "firmware"),
+        ({"payload_mass": float("nan")}, "payload_mass"),
+        ({"payload_mass": 3.5}, "payload_mass"),  # the table's 3 kg (bench.bounds.FLIGHT_PAYLOAD)
+        ({"payload_mass": 1.0, "payload_at": (0.31, 0.0)}, "payload_at[0]"),
+        ({"pickup_mass": 1.0, "pickup_at": (0.0, 3.0)}, "pickup_at[1]"),
+        ({"links": ["udpin:127.0.0.1:14540"]}, None),
     ],
 )
-def test_bad_configs_are_user_errors(config, match):
-    config.setdefault("mavlink", [f"udpout://127.0.0.1:{free_udp_port()}"])
-    with pytest.raises(UserError, match=match):
-        build_sitl(SitlConfig(**config))
+def test_bad_specs_are_user_errors_naming_the_option(options, field):
+    with pytest.raises(UserError) as err:
+        sim_spec(**options)
+    if field is not None:
+        assert err.value.field == field and str(err.value).startswith(field)
+
+
+def test_errors_name_the_option_as_the_caller_spells_it():
+    with pytest.raises(UserError, match=r"^--payload-mass: must be <= 3 kg, got 4$"):
+        sim_spec(payload_mass=4.0, label=lambda name: "--" + name.replace("_", "-"))
+
+
+def test_devices_need_a_link():
+    with pytest.raises(UserError, match="need at least one MAVLink link"):
+        build_sim(sim_spec(links=()), devices=[RecordingDevice()])
+
+
+def test_the_spec_builds_the_vehicle_it_names():
+    sim = build_sim(sim_spec(vehicle="fixed", payload_mass=1.0, payload_at=(0.0, 0.15), seed=4, links=()))
+    assert sim.sitl is None  # no links: a vehicle to step in lockstep
+    state = sim.vehicle.state
+    assert sim.vehicle.kind == "fixed" and state.mass_kg == pytest.approx(3.0)  # 2 kg vehicle + the payload
+    assert state.payload_pos_body_m == pytest.approx((0.0, 0.15))
+    assert sim.vehicle.get_param("MQ_CTRL_MODE") == 1.0  # the firmware's default: the adaptive controller
