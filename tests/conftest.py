@@ -17,6 +17,7 @@ settings.load_profile("soak" if os.environ.get("BENCH_SOAK") == "1" else "ci")
 #: (their figures are measured against real time), while the other worker runs everything else
 REAL_TIME_FLIGHTS = (
     "tests/trials/test_trials.py",
+    "tests/trials/test_one_script.py",
     "tests/companion/test_companion_grasp.py",
     "tests/companion/test_companion_hover.py",
     "tests/companion/test_companion_cli.py",

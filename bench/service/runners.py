@@ -191,7 +191,7 @@ def grid_work(req: SweepRequest, devices: Devices) -> tuple[Any, Work]:
         if req.spec is not None
         else load_grid(shipped(SWEEPS_DIR, req.grid or "paper_hover_grid", "grid spec", "grid"))
     )
-    total = len(grid.runs()) + (1 if grid.grasp.enabled else 0)
+    total = len(grid.runs()) + (1 if grid.grasp_enabled else 0)
 
     def work(ctx: JobContext) -> tuple[str, dict[str, Any]]:
         from bench.trials.sweep.runner import run_sweep

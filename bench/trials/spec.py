@@ -19,18 +19,19 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from bench.bounds import FLIGHT_PAYLOAD
 from bench.checks import MAX_SEED, check_int, check_number
 from bench.errors import SpecError
+from bench.sim.build import DEFAULT_LINKS, SimSpec, sim_spec
 from bench.tomlspec import read_toml
 from bench.trials.variants import VARIANTS, Variant, variant
 
 KINDS = ("hover", "grasp")
-MAX_PAYLOAD_KG = 3.0
-MAX_OFFSET_M = 0.3
 
 
 @dataclass(frozen=True)
@@ -91,15 +92,6 @@ FIELD_BOUNDS: dict[str, tuple[float, float]] = {
 }
 
 
-def _xy(name: str, value: Any) -> tuple[float, float]:
-    if not isinstance(value, list) or len(value) != 2:
-        raise SpecError(f"{name}: must be [x, y] in m, got {value!r}", field=name)
-    x, y = (
-        check_number(f"{name}[{i}]", v, ge=-MAX_OFFSET_M, le=MAX_OFFSET_M, error=SpecError) for i, v in enumerate(value)
-    )
-    return x, y
-
-
 def _unknown(where: str, got: dict[str, Any], allowed: set[str]) -> None:
     extra = sorted(set(got) - allowed)
     if extra:
@@ -136,9 +128,10 @@ def parse_trial_spec(data: dict[str, Any], *, kind: str | None = None) -> TrialS
 
 def _field(table: str, key: str, name: str, value: Any) -> dict[str, Any]:
     if key == "at_m":
-        return {"payload_at_m" if table == "payload" else "pickup_at_m": _xy(name, value)}
+        at = FLIGHT_PAYLOAD.check_at(name, value, error=SpecError)
+        return {"payload_at_m" if table == "payload" else "pickup_at_m": at}
     if key == "mass_kg":
-        mass = check_number(name, value, ge=0.0, le=MAX_PAYLOAD_KG, error=SpecError)
+        mass = FLIGHT_PAYLOAD.check_mass(name, value, error=SpecError)
         return {"payload_mass_kg" if table == "payload" else "pickup_mass_kg": mass}
     if key == "waypoints_ned_m":
         if not isinstance(value, list) or not all(isinstance(p, list) and len(p) == 3 for p in value):
@@ -217,3 +210,48 @@ def spec_from_metadata(metadata: dict[str, str]) -> TrialSpec:
         return check_spec(TrialSpec(**values))
     except TypeError as exc:
         raise SpecError(f"the recording's spec is not a trial spec ({exc})", field="spec") from None
+
+
+def sim_spec_for(
+    spec: TrialSpec, *, params: Path | None = None, noise: bool = True, links: Sequence[str] = DEFAULT_LINKS
+) -> SimSpec:
+    """The simulated bench a trial flies on: the variant's airframe and controller, its payload from the
+    start, the grasp's object within reach (a grasp only), its seed; ``params`` is the autopilot's
+    parameter memory (a ``.params`` file), ``links`` its MAVLink endpoints (none: lockstep)."""
+    v = spec.variant
+    return sim_spec(
+        vehicle=v.airframe,
+        controller=v.controller,
+        payload_mass=spec.payload_mass_kg,
+        payload_at=spec.payload_at_m,
+        pickup_mass=spec.pickup_mass_kg if spec.kind == "grasp" else 0.0,
+        pickup_at=spec.pickup_at_m,
+        seed=spec.seed,
+        noise=noise,
+        params=params,
+        links=links,
+    )
+
+
+def lockstep_hover_spec(sim: SimSpec, hover_s: float) -> TrialSpec:
+    """The hover trial ``bench sim --lockstep SECONDS`` flies on ``sim``: the vehicle its airframe and
+    controller name (adaptive unless it says conventional), its payload and seed, ``hover_s`` at the
+    hover point with the hold measured over the second half (UserError naming ``--lockstep``)."""
+    lo, hi = FIELD_BOUNDS["hover_s"]
+    check_number("--lockstep", hover_s, ge=lo, le=hi, unit="s")
+    if sim.airframe == "fixed":
+        name = "fixed"
+    else:
+        name = "morphing-conventional" if sim.controller == "conventional" else "morphing"
+    payload = sim.payload
+    return check_spec(
+        TrialSpec(
+            kind="hover",
+            vehicle=name,
+            seed=sim.seed,
+            payload_mass_kg=payload.mass_kg if payload else 0.0,
+            payload_at_m=payload.pos_body_m if payload else (0.0, 0.0),
+            hover_s=float(hover_s),
+            settle_hold_s=float(hover_s) / 2,
+        )
+    )

@@ -1,7 +1,9 @@
-"""What a hover trial measured, from samples of the truth over the hold: one definition for every runner.
+"""What a trial measured, from samples of the truth over the hold: one definition for every runner.
 
-The MAVSDK trials (``bench trial``) and the lockstep sweep (``bench sweep``) both fill a
-:class:`HoldSamples` and call :func:`hold_summary`, so a figure means the same in both:
+Every runner of the flight scripts (:mod:`bench.trials.script`): the MAVSDK trial (``bench trial``),
+the lockstep flight (``bench sim --lockstep``) and the sweep (``bench sweep``), fills a
+:class:`HoldSamples` through the monitor and ends with :func:`trial_summary`, which calls
+:func:`hold_summary`, so a figure means the same in all three:
 
 * ``position_error_rms_m`` / ``position_error_max_m``: per axis (x, y, z NED), true position minus
   the setpoint, over the hold (on a real vehicle: its own position estimate);
@@ -12,8 +14,14 @@ The MAVSDK trials (``bench trial``) and the lockstep sweep (``bench sweep``) bot
 * ``flight_time_min``: the usable battery energy (85 % of the 6S 4200 mAh) over that power plus
   the avionics (:func:`bench.model.metrics.flight_time_min`);
 * ``theta_deg``: the mean measured arm angles over the hold;
+* ``position_error_rms_3d_m``: the RMS of the 3-D distance from the setpoint over the hold;
+* ``tilt_max_deg``: the largest true tilt over the hold (None where the attitude is not known);
 * ``mass_error_rel``, ``cog_error_m``: the companion's last confident estimate in the hold against
   the truth (None where either is unknown).
+
+:func:`trial_summary` adds the trial's outcome (``aborted``, ``landed``, ``armed``), the companion's
+figures (``companion``: its first usable estimate, its arm moves) and, for a grasp, each gripper
+event with the estimate and the arms before and after it.
 """
 
 from __future__ import annotations
@@ -21,13 +29,17 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from bench.model.metrics import flight_time_min
 from bench.model.rotor import power_w
 from bench.model.vehicle import VehicleSpec
+
+if TYPE_CHECKING:
+    from bench.companion.decision import Companion
+    from bench.trials.script import Flight
 
 AXES = ("x", "y", "z")
 #: an estimate within this fraction of its target counts as settled
@@ -42,6 +54,8 @@ class HoldSamples:
     setpoint_ned_m: list[tuple[float, float, float]] = field(default_factory=list)
     rotor_thrust_n: list[tuple[float, ...]] = field(default_factory=list)
     theta_rad: list[tuple[float, ...]] = field(default_factory=list)
+    #: the true tilt at each instant, where known (rad)
+    tilt_rad: list[float] = field(default_factory=list)
     #: the truth's mass (kg) and CoG (x, y, m) at the end of the hold, when known
     true_mass_kg: float | None = None
     true_cog_xy_m: tuple[float, float] | None = None
@@ -55,13 +69,17 @@ class HoldSamples:
         setpoint_ned_m: Any,
         rotor_thrust_n: Any | None,
         theta_rad: Any,
+        *,
+        tilt_rad: float | None = None,
     ) -> None:
-        """One instant; ``rotor_thrust_n`` None where the thrusts are not known (no thrust figures then)."""
+        """One instant; ``rotor_thrust_n`` (``tilt_rad``) None where the thrusts (the attitude) are not known."""
         self.true_pos_ned_m.append(_vec3(true_pos_ned_m))
         self.setpoint_ned_m.append(_vec3(setpoint_ned_m))
         if rotor_thrust_n is not None:
             self.rotor_thrust_n.append(tuple(float(v) for v in rotor_thrust_n))
         self.theta_rad.append(tuple(float(v) for v in theta_rad))
+        if tilt_rad is not None:
+            self.tilt_rad.append(float(tilt_rad))
 
 
 def settled_after_s(
@@ -93,6 +111,8 @@ def hold_summary(spec: VehicleSpec, s: HoldSamples) -> dict[str, Any]:
         "samples": len(s.true_pos_ned_m),
         "position_error_rms_m": _axes(np.sqrt((err**2).mean(axis=0))),
         "position_error_max_m": _axes(np.abs(err).max(axis=0)),
+        "position_error_rms_3d_m": float(np.sqrt((err**2).sum(axis=1).mean())),
+        "tilt_max_deg": math.degrees(max(s.tilt_rad)) if s.tilt_rad else None,
         "thrust_n": None,
         "thrust_spread": None,
         "mean_power_w": None,
@@ -114,3 +134,78 @@ def hold_summary(spec: VehicleSpec, s: HoldSamples) -> dict[str, Any]:
     if s.true_cog_xy_m is not None and s.est_cog_xy_m is not None:
         out["cog_error_m"] = math.dist(s.est_cog_xy_m, s.true_cog_xy_m)
     return out
+
+
+#: the keys :func:`trial_summary` adds beside the hold's figures (everything else is :func:`hold_summary`'s)
+TRIAL_KEYS = ("kind", "vehicle", "seed", "hold", "companion", "events", "aborted", "landed", "armed", "recording")
+
+
+def hold_figures(summary: dict[str, Any]) -> dict[str, Any] | None:
+    """The hold's figures of a :func:`trial_summary` (None if the trial ended before the hold)."""
+    if "hold" in summary:  # "no samples: ..."
+        return None
+    return {k: v for k, v in summary.items() if k not in TRIAL_KEYS}
+
+
+def trial_summary(
+    spec: VehicleSpec, f: Flight, companion: Companion | None, *, companion_t0_s: float = 0.0
+) -> dict[str, Any]:
+    """The summary of one flight of the scripts, whichever runner flew it (see the module docstring).
+
+    ``companion_t0_s`` is the companion's clock at the flight's t = 0 (its estimates are stamped on it).
+    """
+    out: dict[str, Any] = {"kind": f.spec.kind, "vehicle": f.spec.vehicle, "seed": f.spec.seed}
+    try:
+        out.update(hold_summary(spec, f.hold))
+    except ValueError:
+        out["hold"] = "no samples: the trial ended before the hold"
+    out["companion"] = companion_figures(companion, companion_t0_s)
+    if f.spec.kind == "grasp":
+        out["events"] = gripper_events(f, companion, companion_t0_s)
+    out["aborted"] = f.aborted
+    out["landed"] = f.landed
+    out["armed"] = f.armed
+    return out
+
+
+def companion_figures(companion: Companion | None, t0_s: float = 0.0) -> dict[str, Any] | None:
+    """When the companion first had a usable estimate and how often it moved the arms (flight time, s)."""
+    if companion is None:
+        return None
+    moves = [d.time_s - t0_s for d in companion.decisions if d.move]
+    history = companion.history
+    return {
+        "mode": companion.mode,
+        "estimates": len(history),
+        "first_estimate_s": history[0].time_s - t0_s if history else None,
+        "arm_moves": len(moves),
+        "last_move_s": moves[-1] if moves else None,
+    }
+
+
+def gripper_events(f: Flight, companion: Companion | None, t0_s: float = 0.0) -> list[dict[str, Any]]:
+    """Each gripper event with the estimate and the arms before and after it and the settling time."""
+    history = [(e.time_s - t0_s, e) for e in companion.history] if companion is not None else []
+    ends = [e["t_s"] for e in f.events[1:]] + [math.inf]
+    out = []
+    for event, end in zip(f.events, ends, strict=True):
+        t0 = event["t_s"]
+        before = [e for t, e in history if t < t0]
+        during = [(t, e) for t, e in history if t0 < t < end]
+        item: dict[str, Any] = dict(event)
+        item["mass_before_kg"] = before[-1].estimate.mass_kg if before else None
+        item["mass_after_kg"] = during[-1][1].estimate.mass_kg if during else None
+        masses = [(t, e.estimate.mass_kg) for t, e in during]
+        item["estimate_settled_s"] = settled_after_s(masses, t0, masses[-1][1]) if masses else None
+        item["theta_before_deg"] = _theta_near(f, t0)
+        item["theta_after_deg"] = _theta_near(f, min(end, f.theta_log[-1][0]) if f.theta_log else t0)
+        out.append(item)
+    return out
+
+
+def _theta_near(f: Flight, t: float) -> list[float] | None:
+    """Mean measured arm angles over the second before ``t`` (deg)."""
+    near = [th for ts, th in f.theta_log if t - 1.0 <= ts < t]
+    if not near:
+        return None
+    return [math.degrees(sum(col) / len(col)) for col in zip(*near, strict=True)]

@@ -23,11 +23,11 @@ from mcap_protobuf.decoder import DecoderFactory
 from bench.dashboards import blueprints
 from bench.dashboards import layout as L
 from bench.dashboards.replay import build_replay, save_rrd
-from bench.sim.sitl import SitlConfig
 from bench.telemetry import messages as m
 from bench.telemetry.recorder import Recorder
 from bench.telemetry.recover import recover
-from bench.trials.lockstep_hover import run_lockstep_hover
+from bench.trials.lockstep import fly_lockstep
+from bench.trials.spec import TrialSpec
 
 rerun_chunk = pytest.importorskip("rerun.chunk")
 
@@ -362,13 +362,15 @@ def test_compare_holds_both_runs_aligned_on_takeoff(bench: Callable[..., tuple[i
 def test_a_lockstep_sim_recording(tmp_path: Path) -> None:
     """`bench sim --lockstep 2 --record F.mcap`: the log time is the start plus the simulated time."""
     path = tmp_path / "lockstep.mcap"
-    run_lockstep_hover(SitlConfig(seed=3), 2.0, record=path)
+    flown = fly_lockstep(TrialSpec(seed=3, hover_s=2.0), record=path)
     replay = build_replay([path])
     entities = read_rrd(save_rrd(replay, tmp_path / "lockstep.rrd"))
     figures = mcap_figures(path)
     rows = entities[L.VEHICLE].times["Transform3D:translation"]
-    assert len(rows) == figures["/vehicle/state"].count == 200
-    assert rows[0][1] == 0 and rows[-1][1] == 1_990_000_000  # 100 Hz of simulated time
+    ticks = flown.run.ticks  # 1 ms each
+    # a snapshot every 10 ticks (100 Hz of simulated time) and the state the flight ended in
+    assert len(rows) == figures["/vehicle/state"].count == (ticks - 1) // 10 + 1 + (ticks % 10 != 0)
+    assert rows[0][1] == 0 and rows[-2][1] == (len(rows) - 2) * 10_000_000 and rows[-1][1] == ticks * 1_000_000
     assert L.ROTORS in entities and L.MASS_TRUTH in entities
 
 

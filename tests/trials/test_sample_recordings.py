@@ -11,6 +11,7 @@ import asyncio
 import dataclasses
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +26,8 @@ from bench.sim.lockstep import SnapshotRecorder
 from bench.telemetry.metadata import PARAMS_MEDIA_TYPE
 from bench.telemetry.reader import Recording, open_recording
 from bench.trials.recording import SIM_TOPICS
+from bench.trials.script import Flight, fly
 from bench.trials.spec import TrialSpec, spec_from_metadata
-from bench.trials.trial import fly
 from bench.vehicles import load_vehicle
 
 RECORDINGS = Path(__file__).resolve().parents[2] / "recordings"
@@ -157,7 +158,7 @@ def test_grasp_shows_the_mass_change_and_the_morphology_for_it() -> None:
 def test_replaying_the_hover_with_its_own_script_matches_every_command() -> None:
     async def replay() -> tuple[str, int, int]:
         async with open_vehicle(f"replay://{HOVER}") as vehicle:
-            await fly(vehicle, spec_of(HOVER))
+            await fly(vehicle, Flight(spec_of(HOVER), clock=time.monotonic))
             return vehicle.commands.report(), len(vehicle.commands.divergences), vehicle.commands.missing
 
     report, divergences, missing = asyncio.run(asyncio.wait_for(replay(), 60))
@@ -170,7 +171,7 @@ def test_replaying_the_hover_with_a_different_setpoint_reports_it() -> None:
     async def replay() -> tuple[str, list]:
         async with open_vehicle(f"replay://{HOVER}") as vehicle:
             with pytest.raises(DeviceTimeout, match="recording ended"):  # the recorded vehicle never went there
-                await fly(vehicle, spec)
+                await fly(vehicle, Flight(spec, clock=time.monotonic))
             return vehicle.commands.report(), list(vehicle.commands.divergences)
 
     report, divergences = asyncio.run(asyncio.wait_for(replay(), 60))
@@ -183,7 +184,7 @@ def test_replaying_the_hover_with_a_different_setpoint_reports_it() -> None:
 def test_replaying_the_grasp_matches_every_vehicle_command() -> None:
     async def replay() -> tuple[str, int, int]:
         async with open_vehicle(f"replay://{GRASP}") as vehicle:
-            await fly(vehicle, spec_of(GRASP))
+            await fly(vehicle, Flight(spec_of(GRASP), clock=time.monotonic))
             return vehicle.commands.report(), len(vehicle.commands.divergences), vehicle.commands.missing
 
     report, divergences, missing = asyncio.run(asyncio.wait_for(replay(), 90))

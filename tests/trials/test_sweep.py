@@ -27,7 +27,7 @@ TINY = {
     "name": "tiny",
     "payload": {"distances_m": [0.0, 0.15], "directions": ["+y"]},
     "runs": {"variants": ["fixed", "morphing"], "seeds": [3]},
-    "flight": {"duration_s": 20.0, "hold_s": 6.0},
+    "flight": {"hover_s": 14.0, "hold_s": 6.0},
     "grasp": {"enabled": False},
 }
 
@@ -56,9 +56,10 @@ def test_every_run_has_a_record_a_row_and_the_figures(tiny: tuple[Path, list[str
     ]
     rows = read_csv(out / "results.csv")
     assert len(rows) == 4 and list(rows[0]) == list(COLUMNS)
-    assert all(r["outcome"] == "ok" and r["sim_time_s"] == pytest.approx(20.0) for r in rows)
-    # 6 s of hold at 50 Hz
-    assert all(json.loads(p.read_text())["hold"]["samples"] == 300 for p in (out / "runs").glob("*.json"))
+    # the hover trial: the take-off, 14 s at the hover point, the landing
+    assert all(r["outcome"] == "ok" and 14.0 + 2.0 < r["sim_time_s"] < 14.0 + 20.0 for r in rows)
+    # 6 s of hold at the monitor's 20 Hz
+    assert all(json.loads(p.read_text())["hold"]["samples"] == 120 for p in (out / "runs").glob("*.json"))
     assert sorted(p.name for p in (out / "figures").glob("*.png")) == [
         "flight_time.png",
         "position_error.png",
@@ -127,7 +128,7 @@ def test_a_changed_flight_flies_again_and_a_new_seed_only_its_runs(tiny: tuple[P
     more = {**TINY, "runs": {"variants": ["fixed"], "seeds": [3, 4]}, "payload": {"distances_m": [0.0]}}
     report = run_sweep(parse_grid(more), work, workers=1, progress=lambda _line: None, figures=False)
     assert (report.total, report.flown, report.reused) == (2, 1, 1)
-    shorter = {**more, "flight": {"duration_s": 12.0, "hold_s": 4.0}}
+    shorter = {**more, "flight": {"hover_s": 12.0, "hold_s": 4.0}}
     report = run_sweep(parse_grid(shorter), work, workers=1, progress=lambda _line: None, figures=False)
     assert (report.total, report.flown, report.reused) == (2, 2, 0)
 
@@ -152,7 +153,7 @@ def test_the_command_runs_a_spec_file(tiny: tuple[Path, list[str]], tmp_path: Pa
     spec = tmp_path / "tiny.toml"
     spec.write_text(
         'name = "tiny"\n[payload]\ndistances_m = [0.0, 0.15]\ndirections = ["+y"]\n'
-        '[runs]\nvariants = ["fixed", "morphing"]\nseeds = [3]\n[flight]\nduration_s = 20.0\nhold_s = 6.0\n'
+        '[runs]\nvariants = ["fixed", "morphing"]\nseeds = [3]\n[flight]\nhover_s = 14.0\nhold_s = 6.0\n'
         "[grasp]\nenabled = false\n"
     )
     done = subprocess.run(
@@ -192,7 +193,7 @@ def test_a_crash_is_an_outcome_with_no_hold(tmp_path: Path) -> None:
         {
             "payload": {"distances_m": [0.30], "directions": ["+x"]},
             "runs": {"variants": ["fixed"], "seeds": [0]},
-            "flight": {"duration_s": 10.0, "hold_s": 4.0},
+            "flight": {"hover_s": 10.0, "hold_s": 4.0},
             "grasp": {"enabled": False},
         }
     )

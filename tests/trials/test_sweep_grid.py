@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from bench.errors import SpecError
-from bench.trials.sweep.grid import CENTRE, HoverGrid, RunKey, load_grid, parse_grid
+from bench.trials.sweep.grid import CENTRE, HoverGrid, RunKey, load_grid, parse_grid, spec_digest
 
 SHIPPED = Path(__file__).resolve().parents[2] / "sweeps" / "paper_hover_grid.toml"
 
@@ -23,7 +23,12 @@ def test_the_shipped_spec_is_the_papers_grid_and_the_default() -> None:
     assert len(positions) == 1 + 4 * 3
     assert len(grid.runs()) == 13 * 3 * 3 == 117
     assert len({k.run_id for k in grid.runs()}) == 117
-    assert grid.flight.payload_mass_kg == 1.0
+    assert grid.hover.payload_mass_kg == 1.0 and grid.hold_s == 15.0
+    # every run flies the hover trial's spec: its variant, position and seed set, the rest shared
+    spec = grid.spec_for(RunKey("morphing", "+y", 0.15, 2))
+    assert (spec.kind, spec.vehicle, spec.seed, spec.payload_at_m) == ("hover", "morphing", 2, (0.0, 0.15))
+    assert (spec.payload_mass_kg, spec.hover_s, spec.settle_hold_s) == (1.0, 35.0, 20.0)
+    assert grid.grasp.kind == "grasp" and (grid.grasp.pickup_mass_kg, grid.grasp.pickup_at_m) == (0.5, (0.0, 0.2))
     diagonal = [k for k in grid.runs() if k.direction == "diagonal" and k.distance_m == 0.20]
     x, y = diagonal[0].payload_at_m
     assert x == pytest.approx(y) and math.hypot(x, y) == pytest.approx(0.20)
@@ -39,11 +44,13 @@ def test_run_ids_name_the_variant_position_and_seed() -> None:
 def test_the_settings_hash_follows_what_changes_a_run() -> None:
     base = HoverGrid()
     other_seeds = parse_grid({"runs": {"seeds": [7]}})
-    longer = parse_grid({"flight": {"duration_s": 41.0}})
+    longer = parse_grid({"flight": {"hover_s": 41.0}})
     heavier = parse_grid({"payload": {"mass_kg": 1.2}})
-    assert other_seeds.flight.digest() == base.flight.digest()  # more seeds: the old runs still count
-    assert longer.flight.digest() != base.flight.digest()
-    assert heavier.flight.digest() != base.flight.digest()
+    digest = spec_digest(base.hover)
+    assert spec_digest(other_seeds.hover) == digest  # more seeds: the old runs still count
+    assert spec_digest(base.spec_for(RunKey("fixed", "+x", 0.1, 2))) == digest  # a run's own key is not hashed
+    assert spec_digest(longer.hover) != digest
+    assert spec_digest(heavier.hover) != digest
 
 
 @pytest.mark.parametrize(
@@ -60,11 +67,14 @@ def test_the_settings_hash_follows_what_changes_a_run() -> None:
         ({"runs": {"variants": ["morphing", "hexacopter"]}}, "runs.variants[1]"),
         ({"runs": {"seeds": [0, -1]}}, "runs.seeds[1]"),
         ({"runs": {"seeds": [1, 1]}}, "runs.seeds"),
-        ({"flight": {"duration_s": 0}}, "flight.duration_s"),
-        ({"flight": {"duration_s": 20.0, "hold_s": 20.0}}, "flight.hold_s"),
-        ({"flight": {"sample_hz": 2000}}, "flight.sample_hz"),
+        ({"payload": {"mass_kg": 3.5}}, "payload.mass_kg"),  # bench.bounds.FLIGHT_PAYLOAD: 3 kg
+        ({"payload": {"distances_m": [0.0, 0.5]}}, "payload.distances_m"),
+        ({"flight": {"hover_s": 0}}, "flight.hover_s"),
+        ({"flight": {"hover_s": 20.0, "hold_s": 21.0}}, "flight.hold_s"),
+        ({"flight": {"duration_s": 40.0}}, "flight.duration_s"),
         ({"flight": {"speed": 2}}, "flight.speed"),
-        ({"grasp": {"release_s": 10.0}}, "grasp.release_s"),
+        ({"grasp": {"carry_s": 0.5}}, "grasp.carry_s"),
+        ({"grasp": {"mass_kg": 4.0}}, "grasp.mass_kg"),
         ({"grasp": {"at_m": [0.0]}}, "grasp.at_m"),
         ({"grasp": {"enabled": "yes"}}, "grasp.enabled"),
         ({"name": ""}, "name"),
@@ -89,9 +99,7 @@ def test_the_command_refuses_a_bad_spec_in_one_line(tmp_path: Path) -> None:
         timeout=60,
     )
     assert out.returncode == 2
-    assert out.stderr.strip().splitlines() == [
-        "error: grid.toml: flight.hold_s: must be below flight.duration_s (40 s)"
-    ]
+    assert out.stderr.strip().splitlines() == ["error: grid.toml: flight.hold_s: must be at most flight.hover_s (35 s)"]
     assert not (tmp_path / "out").exists()
 
 

@@ -21,12 +21,13 @@ Every wait has a deadline (:class:`bench.errors.DeviceTimeout`); the geofence
 
 from __future__ import annotations
 
+import asyncio
 import math
-from collections.abc import Sequence
-from contextlib import AbstractAsyncContextManager
+from collections.abc import AsyncIterator, Sequence
+from contextlib import AbstractAsyncContextManager, asynccontextmanager
 from dataclasses import dataclass
 from types import TracebackType
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, TypeVar, runtime_checkable
 
 from bench.errors import FlightLimitExceeded
 
@@ -152,3 +153,21 @@ class Vehicle(Protocol):
     def flight_guard(self, *, land_timeout_s: float = 60.0) -> AbstractAsyncContextManager[Vehicle]:
         """On an exception or cancellation inside: land and wait for disarm; if that fails, cut the motors."""
         ...
+
+
+V = TypeVar("V", bound=Vehicle)
+
+
+@asynccontextmanager
+async def guard_flight(vehicle: V, *, land_timeout_s: float = 60.0) -> AsyncIterator[V]:
+    """Every backend's flight guard: on an exception or cancellation inside, land and wait for the
+    disarm (at most ``land_timeout_s``); if that fails in any way, cut the motors. Re-raises."""
+    try:
+        yield vehicle
+    except BaseException:
+        try:
+            async with asyncio.timeout(land_timeout_s):
+                await vehicle.land(wait_disarmed=True, timeout_s=land_timeout_s)
+        except BaseException:
+            await vehicle.emergency_stop()
+        raise

@@ -30,7 +30,7 @@ from __future__ import annotations
 import asyncio
 import math
 from collections.abc import AsyncIterator, Callable, Sequence
-from contextlib import AbstractAsyncContextManager, aclosing, asynccontextmanager, nullcontext
+from contextlib import AbstractAsyncContextManager, aclosing, nullcontext
 from types import TracebackType
 from typing import Any, Literal
 
@@ -42,7 +42,7 @@ from mavsdk.asyncio.plugins.param import ParamAsync, ParamError, ParamResult
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
 from bench.devices.uri import MAVLINK_SCHEMES, parse
-from bench.devices.vehicle.base import FlightLimits, PositionSample
+from bench.devices.vehicle.base import FlightLimits, PositionSample, guard_flight
 from bench.devices.vehicle.recording import LinkRecording, gripper_args, position_args
 from bench.errors import DeviceTimeout, VehicleCommandFailed
 from bench.telemetry.recorder import Recorder
@@ -318,17 +318,6 @@ class VehicleLink:
             raise DeviceTimeout(f"parameter request: no answer within {self.command_timeout_s:g} s") from None
 
     # --- safety -------------------------------------------------------------------------------
-    @asynccontextmanager
-    async def flight_guard(self, *, land_timeout_s: float = 60.0) -> AsyncIterator[VehicleLink]:
+    def flight_guard(self, *, land_timeout_s: float = 60.0) -> AbstractAsyncContextManager[VehicleLink]:
         """On an exception or cancellation inside: land and wait for disarm; if that fails, cut the motors."""
-        try:
-            yield self
-        except BaseException:
-            try:
-                async with asyncio.timeout(land_timeout_s):
-                    async with self._recorded("land"):
-                        await self.action.land()
-                    await self.wait_disarmed(land_timeout_s)
-            except BaseException:
-                await self.emergency_stop()
-            raise
+        return guard_flight(self, land_timeout_s=land_timeout_s)

@@ -130,10 +130,10 @@ def plot_flight_time(rows: Sequence[Row], grid: HoverGrid, path: Path) -> Path:
         _per_variant(ax, rows, grid.variants, direction, "flight_time_min")
         ux, uy = DIRECTIONS.get(direction, (0.0, 0.0))
         d = np.array(sorted({0.0, *grid.distances_m}))
-        model = [expected(spec, Payload(grid.flight.payload_mass_kg, (ux * v, uy * v))) for v in d]
+        model = [expected(spec, Payload(grid.hover.payload_mass_kg, (ux * v, uy * v))) for v in d]
         ax.plot(100 * d, [m.flight_time_x_min for m in model], ":", color="0.4", lw=1.5, label="model: X")
         ax.plot(100 * d, [m.flight_time_opt_min for m in model], "--", color="0.4", lw=1.5, label="model: optimum")
-        ax.set_title(f"{grid.flight.payload_mass_kg:g} kg payload along {direction}")
+        ax.set_title(f"{grid.hover.payload_mass_kg:g} kg payload along {direction}")
         ax.set_xlabel("payload offset (cm)")
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("hover flight time (min)")
@@ -153,7 +153,7 @@ def plot_thrust(rows: Sequence[Row], grid: HoverGrid, path: Path) -> Path:
         sharey=True,
         squeeze=False,
     )
-    share_n = (spec.total_mass_kg + grid.flight.payload_mass_kg) * spec.gravity_m_s2 / 4
+    share_n = (spec.total_mass_kg + grid.hover.payload_mass_kg) * spec.gravity_m_s2 / 4
     for i, v in enumerate(variants):
         for j, direction in enumerate(directions):
             ax = axes[i][j]
@@ -208,7 +208,7 @@ def plot_position_error(rows: Sequence[Row], grid: HoverGrid, path: Path) -> Pat
         ax_d.axhline(0.0, color="0.5", lw=1)
         ax_d.set_xlabel("payload offset (cm)")
         ax_d.grid(alpha=0.3)
-    axes[0][0].set_ylabel(f"RMS 3-D position error, last {grid.flight.hold_s:g} s (cm)")
+    axes[0][0].set_ylabel(f"RMS 3-D position error, last {grid.hold_s:g} s (cm)")
     axes[1][0].set_ylabel("difference on the same seed (mm)")
     for ax in (axes[0][0], axes[1][0]):
         if ax.get_legend_handles_labels()[0]:  # one variant alone has no differences to show

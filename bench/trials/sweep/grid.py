@@ -6,9 +6,15 @@
     for key in grid.runs(): ...
 
 A spec has a top-level ``name`` and the tables ``[payload]`` (mass, distances, directions),
-``[runs]`` (variants, seeds), ``[flight]`` (duration, hold window, take-off altitude, sample rate)
-and ``[grasp]`` (the grasp figure's flight); every key is optional, the defaults are the paper's
+``[runs]`` (variants, seeds), ``[flight]`` (take-off altitude, the hover and the hold measured at its
+end) and ``[grasp]`` (the grasp figure's flight); every key is optional, the defaults are the paper's
 grid (``sweeps/paper_hover_grid.toml`` spells them out). Unknown keys are errors.
+
+Every flight of a grid is a :class:`~bench.trials.spec.TrialSpec`, the spec ``bench trial`` flies:
+:attr:`HoverGrid.hover` is the hover every run shares (its payload mass, take-off, hover and hold),
+:meth:`HoverGrid.spec_for` makes one run's (its variant, payload position and seed), and
+:attr:`HoverGrid.grasp` is the grasp figure's flight. Numbers are checked against the trial spec's
+own bounds (:data:`bench.trials.spec.FIELD_BOUNDS`, :data:`bench.bounds.FLIGHT_PAYLOAD`).
 
 One run is a :class:`RunKey`: a variant (:mod:`bench.trials.variants`), a payload position and a
 seed. A distance of 0 is the same position in every direction, so it is flown once: the paper's
@@ -18,19 +24,20 @@ grid (0-20 cm in 5 cm steps on +x, +y and the diagonal) has 13 positions, x 3 va
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
 import re
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bench.checks import check_number
+from bench.bounds import FLIGHT_PAYLOAD
+from bench.checks import MAX_SEED, check_number
 from bench.errors import SpecError
 from bench.tomlspec import SpecTable, read_toml
-
-# the calibration spec's table reader: every error names ``table.key``, unknown keys included
+from bench.trials.spec import FIELD_BOUNDS, TrialSpec, check_spec
 from bench.trials.variants import VARIANTS
 from bench.vehicles import load_vehicle
 
@@ -44,49 +51,21 @@ DIRECTIONS: dict[str, tuple[float, float]] = {
 }
 #: the direction label of the payload at the body centre (distance 0)
 CENTRE = "centre"
-MAX_DURATION_S = 3600.0
-MAX_SEED = 2**63 - 1
 #: a grid's name, which names its default output folder (sweep-<name>)
 NAME = re.compile(r"[A-Za-z0-9._-]{1,64}")
 
 
-@dataclass(frozen=True)
-class FlightSettings:
-    """How one hover run is flown and measured; every run of a grid shares them (and their hash)."""
-
-    payload_mass_kg: float = 1.0
-    #: simulated flight from arming (take-off at t = 0), s
-    duration_s: float = 40.0
-    #: the hold is measured over the last ``hold_s`` seconds
-    hold_s: float = 15.0
-    takeoff_alt_m: float = 2.0
-    #: how often the hold is sampled (sim time), Hz
-    sample_hz: float = 50.0
-
-    def digest(self) -> str:
-        """A short hash of the settings: a finished run is reused only when it matches."""
-        text = json.dumps(asdict(self), sort_keys=True)
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
+def run_spec(hover: TrialSpec, key: RunKey) -> TrialSpec:
+    """The trial spec of the run ``key`` of a grid whose runs share ``hover``."""
+    return dataclasses.replace(hover, vehicle=key.variant, seed=key.seed, payload_at_m=key.payload_at_m)
 
 
-@dataclass(frozen=True)
-class GraspSettings:
-    """The grasp figure's flight: the adaptive vehicle grabs an object in hover, carries it, lets go."""
+def spec_digest(spec: TrialSpec) -> str:
+    """A short hash of a flight's spec: a finished run is reused only when its flight matches.
 
-    enabled: bool = True
-    mass_kg: float = 0.5
-    at_m: tuple[float, float] = (0.0, 0.20)
-    grab_s: float = 20.0
-    release_s: float = 45.0
-    duration_s: float = 65.0
-    seed: int = 0
-    takeoff_alt_m: float = 2.0
-    #: samples of the time series (sim time), Hz
-    sample_hz: float = 10.0
-
-    def digest(self) -> str:
-        text = json.dumps(asdict(self), sort_keys=True)
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
+    The run's own variant, seed and payload position are left out: they are its key."""
+    shared = {k: v for k, v in spec.to_dict().items() if k not in ("vehicle", "seed", "payload_at_m")}
+    return hashlib.sha256(json.dumps(shared, sort_keys=True).encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True)
@@ -113,9 +92,28 @@ class RunKey:
         return f"{self.variant}__x{x_mm:+05d}_y{y_mm:+05d}__seed{self.seed}"
 
 
-def _default_grasp() -> GraspSettings:
+#: the paper grid's hover: 1 kg unknown to the firmware; 35 s at the hover point, the last 15 s measured.
+#: Its tilt limit is the trial spec's widest (60 deg): the grid studies how each vehicle copes, so a
+#: vehicle that tips over shows as a crash, not as a trial stopped early
+PAPER_HOVER = TrialSpec(
+    kind="hover", payload_mass_kg=1.0, takeoff_alt_m=2.0, hover_s=35.0, settle_hold_s=20.0, max_tilt_deg=60.0
+)
+
+
+def _default_grasp() -> TrialSpec:
+    """The grasp figure's flight: the vehicle file's object, grabbed after 16 s of hover, carried 25 s."""
     p = load_vehicle().payload
-    return GraspSettings(mass_kg=p.grasp_mass_kg, at_m=(float(p.grasp_at_body_m[0]), float(p.grasp_at_body_m[1])))
+    return TrialSpec(
+        kind="grasp",
+        vehicle="morphing",
+        seed=0,
+        pickup_mass_kg=p.grasp_mass_kg,
+        pickup_at_m=(float(p.grasp_at_body_m[0]), float(p.grasp_at_body_m[1])),
+        takeoff_alt_m=2.0,
+        settle_s=16.0,
+        carry_s=25.0,
+        after_s=20.0,
+    )
 
 
 @dataclass(frozen=True)
@@ -127,8 +125,19 @@ class HoverGrid:
     directions: tuple[str, ...] = ("+x", "+y", "diagonal")
     variants: tuple[str, ...] = ("fixed", "morphing-conventional", "morphing")
     seeds: tuple[int, ...] = (0, 1, 2)
-    flight: FlightSettings = field(default_factory=FlightSettings)
-    grasp: GraspSettings = field(default_factory=_default_grasp)
+    #: the hover every run flies (its payload mass included); a run sets its variant, position and seed
+    hover: TrialSpec = PAPER_HOVER
+    grasp: TrialSpec = field(default_factory=_default_grasp)
+    grasp_enabled: bool = True
+
+    @property
+    def hold_s(self) -> float:
+        """How long the summary's hold is: the hover's last seconds."""
+        return self.hover.hover_s - self.hover.settle_hold_s
+
+    def spec_for(self, key: RunKey) -> TrialSpec:
+        """The trial spec of one run."""
+        return run_spec(self.hover, key)
 
     def positions(self) -> list[tuple[str, float]]:
         """(direction, distance) of every distinct payload position: the centre once, then each direction."""
@@ -181,46 +190,47 @@ def _seed_list(t: SpecTable, key: str, default: tuple[int, ...]) -> tuple[int, .
     return tuple(value)
 
 
-def _flight(doc: dict[str, Any], mass_kg: float) -> FlightSettings:
-    t = SpecTable(doc, "flight", {"duration_s", "hold_s", "takeoff_alt_m", "sample_hz"})
-    d = FlightSettings()
-    duration_s = t.num("duration_s", d.duration_s, gt=0.0, le=MAX_DURATION_S)
-    hold_s = t.num("hold_s", d.hold_s, gt=0.0)
-    if not hold_s < duration_s:
-        raise SpecError(f"flight.hold_s: must be below flight.duration_s ({duration_s:g} s)", field="flight.hold_s")
-    return FlightSettings(
-        payload_mass_kg=mass_kg,
-        duration_s=duration_s,
-        hold_s=hold_s,
-        takeoff_alt_m=t.num("takeoff_alt_m", d.takeoff_alt_m, gt=0.0, le=50.0),
-        sample_hz=t.num("sample_hz", d.sample_hz, gt=0.0, le=1000.0),
+def _num(t: SpecTable, key: str, default: float, spec_key: str | None = None) -> float:
+    """``t.key`` within the trial spec's bounds for ``spec_key`` (default: the same name)."""
+    lo, hi = FIELD_BOUNDS[spec_key or key]
+    return t.num(key, default, ge=lo, le=hi)
+
+
+def _hover(doc: dict[str, Any], mass_kg: float) -> TrialSpec:
+    t = SpecTable(doc, "flight", {"takeoff_alt_m", "hover_s", "hold_s"})
+    d = PAPER_HOVER
+    hover_s = _num(t, "hover_s", d.hover_s)
+    hold_s = t.num("hold_s", d.hover_s - d.settle_hold_s, gt=0.0)
+    if not hold_s <= hover_s:
+        raise SpecError(f"flight.hold_s: must be at most flight.hover_s ({hover_s:g} s)", field="flight.hold_s")
+    return check_spec(
+        dataclasses.replace(
+            d,
+            payload_mass_kg=mass_kg,
+            takeoff_alt_m=_num(t, "takeoff_alt_m", d.takeoff_alt_m),
+            hover_s=hover_s,
+            settle_hold_s=hover_s - hold_s,
+        )
     )
 
 
-def _grasp(doc: dict[str, Any]) -> GraspSettings:
-    keys = {"enabled", "mass_kg", "at_m", "grab_s", "release_s", "duration_s", "seed", "takeoff_alt_m", "sample_hz"}
+def _grasp(doc: dict[str, Any]) -> tuple[TrialSpec, bool]:
+    keys = {"enabled", "mass_kg", "at_m", "settle_s", "carry_s", "after_s", "seed", "takeoff_alt_m"}
     t = SpecTable(doc, "grasp", keys)
     d = _default_grasp()
-    at = t.table.get("at_m", list(d.at_m))
-    if not isinstance(at, list) or len(at) != 2:
-        raise SpecError(f"grasp.at_m: must be [x, y] in m, got {at!r}", field="grasp.at_m")
-    at_m = tuple(check_number(f"grasp.at_m[{i}]", v, ge=-1.0, le=1.0, error=SpecError) for i, v in enumerate(at))
-    duration_s = t.num("duration_s", d.duration_s, gt=0.0, le=MAX_DURATION_S)
-    grab_s = t.num("grab_s", d.grab_s, gt=0.0)
-    release_s = t.num("release_s", d.release_s, gt=0.0)
-    if not grab_s < release_s < duration_s:
-        raise SpecError("grasp.release_s: must lie between grasp.grab_s and grasp.duration_s", field="grasp.release_s")
-    return GraspSettings(
-        enabled=t.flag("enabled", d.enabled),
-        mass_kg=t.num("mass_kg", d.mass_kg, gt=0.0, le=10.0),
-        at_m=(at_m[0], at_m[1]),
-        grab_s=grab_s,
-        release_s=release_s,
-        duration_s=duration_s,
+    spec = dataclasses.replace(
+        d,
+        pickup_mass_kg=FLIGHT_PAYLOAD.check_mass(
+            "grasp.mass_kg", t.table.get("mass_kg", d.pickup_mass_kg), error=SpecError
+        ),
+        pickup_at_m=FLIGHT_PAYLOAD.check_at("grasp.at_m", t.table.get("at_m", list(d.pickup_at_m)), error=SpecError),
+        settle_s=_num(t, "settle_s", d.settle_s),
+        carry_s=_num(t, "carry_s", d.carry_s),
+        after_s=_num(t, "after_s", d.after_s),
         seed=t.integer("seed", d.seed, ge=0, le=MAX_SEED),
-        takeoff_alt_m=t.num("takeoff_alt_m", d.takeoff_alt_m, gt=0.0, le=50.0),
-        sample_hz=t.num("sample_hz", d.sample_hz, gt=0.0, le=1000.0),
+        takeoff_alt_m=_num(t, "takeoff_alt_m", d.takeoff_alt_m),
     )
+    return check_spec(spec), t.flag("enabled", True)
 
 
 def parse_grid(doc: dict[str, Any]) -> HoverGrid:
@@ -235,16 +245,32 @@ def parse_grid(doc: dict[str, Any]) -> HoverGrid:
         raise SpecError(f"name: must be letters, digits, '.', '_' or '-' (a folder name), got {name!r}", field="name")
     payload = SpecTable(doc, "payload", {"mass_kg", "distances_m", "directions"})
     runs = SpecTable(doc, "runs", {"variants", "seeds"})
-    mass_kg = payload.num("mass_kg", d.flight.payload_mass_kg, gt=0.0, le=10.0)
-    return HoverGrid(
+    mass_kg = FLIGHT_PAYLOAD.check_mass(
+        "payload.mass_kg", payload.table.get("mass_kg", d.hover.payload_mass_kg), error=SpecError
+    )
+    if mass_kg <= 0:
+        raise SpecError("payload.mass_kg: must be > 0 kg (a grid moves a payload about)", field="payload.mass_kg")
+    grasp, grasp_enabled = _grasp(doc)
+    grid = HoverGrid(
         name=name,
         distances_m=_number_list(payload, "distances_m", d.distances_m, ge=0.0, le=1.0),
         directions=_choice_list(payload, "directions", d.directions, tuple(DIRECTIONS)),
         variants=_choice_list(runs, "variants", d.variants, tuple(VARIANTS)),
         seeds=_seed_list(runs, "seeds", d.seeds),
-        flight=_flight(doc, mass_kg),
-        grasp=_grasp(doc),
+        hover=_hover(doc, mass_kg),
+        grasp=grasp,
+        grasp_enabled=grasp_enabled,
     )
+    lim = FLIGHT_PAYLOAD.offset_max_m
+    for direction, distance in grid.positions():  # every position inside the payload bounds
+        x, y = RunKey(grid.variants[0], direction, distance, 0).payload_at_m
+        if max(abs(x), abs(y)) > lim:
+            raise SpecError(
+                f"payload.distances_m: {distance:g} m along {direction} puts the payload at ({x:.3g}, {y:.3g}) m, "
+                f"beyond +-{lim:g} m",
+                field="payload.distances_m",
+            )
+    return grid
 
 
 def load_grid(path: str | Path) -> HoverGrid:

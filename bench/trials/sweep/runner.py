@@ -34,7 +34,7 @@ from typing import Any
 
 from bench.errors import UserError
 from bench.trials.sweep.flights import fly_grasp, fly_hover
-from bench.trials.sweep.grid import HoverGrid
+from bench.trials.sweep.grid import HoverGrid, spec_digest
 from bench.trials.sweep.table import row_of, write_csv, write_parquet
 
 log = logging.getLogger(__name__)
@@ -114,21 +114,21 @@ def run_sweep(
         raise UserError(f"{out}: cannot write the sweep there ({exc.strerror or exc})", field="out") from None
     t0 = time.perf_counter()
     keys = grid.runs()
-    digest = grid.flight.digest()
+    digest = spec_digest(grid.hover)
     records: dict[str, dict[str, Any]] = {}
     jobs: list[Job] = []
-    grasp = _load(runs_dir / "grasp.json", grid.grasp.digest()) if grid.grasp.enabled else None
-    if grid.grasp.enabled and grasp is None:
+    grasp = _load(runs_dir / "grasp.json", spec_digest(grid.grasp)) if grid.grasp_enabled else None
+    if grid.grasp_enabled and grasp is None:
         jobs.append(("grasp", fly_grasp, (grid.grasp,)))  # the longest flight first, not alone at the end
     for key in keys:
         have = _load(runs_dir / f"{key.run_id}.json", digest)
         if have is not None:
             records[key.run_id] = have
         else:
-            jobs.append((key.run_id, fly_hover, (key, grid.flight)))
+            jobs.append((key.run_id, fly_hover, (key, grid.hover)))
     reused = len(records)
     progress(
-        f"sweep {grid.name}: {len(keys)} runs{' and the grasp flight' if grid.grasp.enabled else ''}, "
+        f"sweep {grid.name}: {len(keys)} runs{' and the grasp flight' if grid.grasp_enabled else ''}, "
         f"{reused + (grasp is not None)} already done, {len(jobs)} to fly"
         + (f" on Ray ({ray_address})" if ray_address else f" on {workers or os.cpu_count() or 1} worker(s)")
     )

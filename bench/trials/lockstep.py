@@ -1,0 +1,150 @@
+"""The lockstep runner: the trial scripts on the simulated vehicle without the wall clock or MAVLink.
+
+::
+
+    flown = fly_lockstep(spec, record=Path("hover.mcap"))     # spec: a TrialSpec, hover or grasp
+    print(flown.summary["position_error_rms_3d_m"], flown.run.real_time_factor)
+
+The same script (:mod:`bench.trials.script`), the same monitor (:mod:`bench.trials.monitor`) and the
+same summary (:func:`bench.trials.summary.trial_summary`) as a live trial (:mod:`bench.trials.trial`);
+what differs is the clock and the link. The link is a :class:`~bench.sim.lockstep_link.LockstepVehicle`,
+whose waits step the simulator; the companion's decision object runs beside it as a
+:class:`~bench.companion.lockstep.LockstepCompanion` (it reads what MAVLink would carry and applies
+its decisions directly), polled before every tick; the monitor samples at :data:`MONITOR_HZ` of
+simulated time. ``bench sim --lockstep`` and every run of ``bench sweep`` fly this way. A crash is
+an outcome (``aborted`` says so, ``run.crashed`` names it), not an error.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from bench.companion.decision import Companion, Step
+from bench.companion.lockstep import LockstepCompanion
+from bench.devices.vehicle.base import FlightLimits
+from bench.errors import BenchError
+from bench.sim.build import build_sim
+from bench.sim.lockstep_link import LockstepVehicle
+from bench.sim.vehicle.vehicle import SimVehicle
+from bench.telemetry.recorder import Recorder
+from bench.trials.monitor import MONITOR_HZ, Monitor, Progress
+from bench.trials.recording import flight_recorder
+from bench.trials.script import Flight, fly
+from bench.trials.spec import TrialSpec, sim_spec_for
+from bench.trials.summary import trial_summary
+from bench.vehicles import load_vehicle
+
+#: a recording gets a snapshot of every simulator topic every this many 1 ms ticks (100 Hz)
+RECORD_EVERY = 10
+
+
+@dataclass(frozen=True)
+class LockstepRun:
+    """How the simulation went and how fast."""
+
+    ticks: int
+    sim_time_s: float
+    wall_time_s: float
+    #: the simulator's crash reason, None if it did not crash
+    crashed: str | None
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall-clock second."""
+        return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else float("inf")
+
+
+@dataclass
+class LockstepFlight:
+    """A flown trial: the summary (as a live trial's), the flight's samples, the companion, the run."""
+
+    summary: dict[str, Any]
+    flight: Flight
+    companion: Companion
+    vehicle: SimVehicle
+    run: LockstepRun
+
+
+def fly_lockstep(
+    spec: TrialSpec,
+    *,
+    record: Path | None = None,
+    params: Path | None = None,
+    noise: bool = True,
+    progress: Progress | None = None,
+    on_step: Callable[[Step], None] | None = None,
+) -> LockstepFlight:
+    """Fly ``spec`` in lockstep on the simulated bench of :func:`~bench.trials.spec.sim_spec_for`.
+
+    ``record`` gets every simulator topic at 100 Hz, the commands and the companion's estimates and
+    decisions; ``params`` is the autopilot's parameter memory; ``on_step`` sees each companion step.
+    """
+    sim = build_sim(sim_spec_for(spec, params=params, noise=noise, links=()))
+    vehicle = sim.vehicle
+    companion = Companion(load_vehicle(), spec.variant.companion)
+    f = Flight(spec, clock=lambda: vehicle.time_s)
+    t0_ns = time.time_ns()
+    with _recorder(record, {"trial": spec.kind, "runner": "lockstep", **spec.to_dict()}) as rec:
+        loop = LockstepCompanion(companion, on_step=on_step, recorder=rec, t0_ns=t0_ns)
+        task: list[asyncio.Task[Any]] = []
+
+        def abort(reason: str) -> None:
+            if f.aborted is None:
+                f.aborted = reason
+                if progress is not None:
+                    progress(f"aborting: {reason}; landing")
+                task[0].cancel(reason)
+
+        monitor = Monitor(f, abort, companion=companion, progress=progress)
+        every = max(1, round(1.0 / (MONITOR_HZ * vehicle.dt_s)))
+
+        def sample(v: SimVehicle) -> None:
+            if round(v.time_s / v.dt_s) % every == 0:
+                monitor.sample(v.state)
+
+        link = LockstepVehicle(
+            vehicle,
+            limits=FlightLimits(max_altitude_m=spec.max_altitude_m, max_horizontal_m=spec.geofence_m),
+            hooks=[loop.poll, sample],
+            recorder=rec,
+            record_every=RECORD_EVERY,
+            t0_ns=t0_ns,
+        )
+        ticks0, wall0 = round(vehicle.time_s / vehicle.dt_s), time.perf_counter()
+        asyncio.run(_fly(f, link, task))
+        wall_s = time.perf_counter() - wall0
+    ticks = round(vehicle.time_s / vehicle.dt_s) - ticks0
+    run = LockstepRun(ticks, ticks * vehicle.dt_s, wall_s, vehicle.crashed)
+    return LockstepFlight(trial_summary(load_vehicle(), f, companion), f, companion, vehicle, run)
+
+
+async def _fly(f: Flight, link: LockstepVehicle, task: list[asyncio.Task[Any]]) -> None:
+    """The script as this task; an abort cancels it (the script's guard lands first)."""
+    current = asyncio.current_task()
+    assert current is not None
+    task.append(current)
+    try:
+        async with link:
+            await fly(link, f)
+    except asyncio.CancelledError:
+        if f.aborted is None:
+            raise
+        current.uncancel()
+    except BenchError as exc:
+        f.aborted = f.aborted or str(exc)
+
+
+@contextlib.contextmanager
+def _recorder(path: Path | None, spec: dict[str, Any]) -> Iterator[Recorder | None]:
+    """The flight recorder of :mod:`bench.trials.recording`, or None."""
+    if path is None:
+        yield None
+        return
+    with flight_recorder(path, spec) as rec:
+        yield rec
