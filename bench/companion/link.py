@@ -25,7 +25,7 @@ from typing import Any
 from bench.companion.samples import FlightSample, thrust_from_outputs
 from bench.devices.vehicle import param_codec
 from bench.devices.vehicle.mavlink_dialect import mavlink
-from bench.devices.vehicle.param_client import AUTOPILOT_COMPONENT, open_connection
+from bench.devices.vehicle.mavlink_session import AUTOPILOT_COMPONENT, open_connection
 from bench.errors import DeviceTimeout
 
 SOURCE_SYSTEM = 1

@@ -7,7 +7,8 @@ import os
 import pytest
 
 from bench.devices.uri import free_udp_port
-from bench.devices.vehicle.param_client import ParamClient, mavutil_device
+from bench.devices.vehicle.mavlink_session import mavutil_device
+from bench.devices.vehicle.param_client import ParamClient
 from bench.devices.vehicle.params_file import ParamEntry, read_params
 from bench.errors import BadConnectionString, DeviceTimeout
 from bench.sim.mavlink.params import FIRMWARE_PARAMS
@@ -38,7 +39,7 @@ def test_get_push_and_pull_through_a_udpout_client(sitl, monkeypatch):
     monkeypatch.delenv("MAVLINK20", raising=False)
     with ParamClient.connect(f"udpout://127.0.0.1:{port}", timeout_s=5) as client:
         # MAVLink 2 is this connection's dialect, not a setting of the whole process
-        assert "MAVLINK20" not in os.environ and client._conn.WIRE_PROTOCOL_VERSION == "2.0"
+        assert "MAVLINK20" not in os.environ and client.session.wire_protocol == "2.0"
         assert client.target_system == 1 and not client.armed
         assert client.get("NO_SUCH_PARAM", timeout_s=0.2, retries=1) is None
         mass = client.get("MQ_MASS")
