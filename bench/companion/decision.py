@@ -30,7 +30,8 @@ from typing import Literal
 import numpy as np
 
 from bench.companion.estimator import Gates, HoverEstimator, WindowEstimate
-from bench.companion.samples import ArmsSample, FlightSample
+from bench.companion.samples import ArmsSample
+from bench.devices.vehicle.flight_sample import FlightSample
 from bench.errors import BenchError
 from bench.model.geometry import X_CONFIG_RAD
 from bench.model.mass import mass_properties

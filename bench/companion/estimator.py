@@ -20,7 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bench.companion.samples import ArmsSample, FlightSample
+from bench.companion.samples import ArmsSample
+from bench.devices.vehicle.flight_sample import FlightSample
 from bench.model.estimation import Estimate, estimate_from_thrusts
 from bench.model.geometry import rotor_positions_body_m
 from bench.model.mass import drone_only

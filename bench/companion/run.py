@@ -7,11 +7,11 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from bench.companion.decision import MODES, Companion, Mode
-from bench.companion.link import CompanionLink
 from bench.companion.shell import CompanionShell
 from bench.connect import open_arms
 from bench.devices.arms.base import ArmSet
 from bench.devices.uri import MAVLINK_SCHEMES, parse
+from bench.devices.vehicle.companion_link import CompanionLink
 from bench.errors import UserError
 from bench.telemetry.recorder import Recorder
 from bench.vehicles import load_vehicle

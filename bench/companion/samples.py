@@ -1,45 +1,14 @@
-"""What the companion's decision object takes in: plain samples, no I/O.
+"""What the companion's decision object takes in from the arm servos: a plain sample, no I/O.
 
-The shell (:mod:`bench.companion.shell`) fills them from MAVLink and the Dynamixel driver; the
-lockstep simulation can fill them from the simulated vehicle directly.
+The shell (:mod:`bench.companion.shell`) fills it from the Dynamixel driver's
+:class:`~bench.devices.arms.base.ArmsState`; the lockstep simulation fills it from the simulated
+vehicle directly. Its flight-controller counterpart, :class:`~bench.devices.vehicle.flight_sample.FlightSample`,
+is what the vehicle link returns and lives with it in the devices layer.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
 from dataclasses import dataclass
-
-
-def thrust_from_outputs(outputs: Sequence[float], ct_n: Sequence[float]) -> tuple[float, float, float, float]:
-    """Rotor thrust from PX4's normalised motor outputs u_i: f_i = CA_ROTORn_CT u_i^2 (N, u clamped to 0..1)."""
-    f = [ct * min(max(u, 0.0), 1.0) ** 2 for u, ct in zip(outputs[:4], ct_n[:4], strict=True)]
-    return (f[0], f[1], f[2], f[3])
-
-
-@dataclass(frozen=True)
-class FlightSample:
-    """The flight controller's state at one instant (MAVLink: ACTUATOR_OUTPUT_STATUS, ATTITUDE,
-    LOCAL_POSITION_NED, EXTENDED_SYS_STATE)."""
-
-    #: seconds on the companion's clock
-    time_s: float
-    #: per-rotor thrust, N (paper rotor i = index i - 1), from the outputs through the rotor model
-    rotor_thrust_n: tuple[float, float, float, float]
-    #: roll, pitch (rad, the autopilot's estimate)
-    roll_rad: float
-    pitch_rad: float
-    #: body rates p, q, r (rad/s)
-    rates_body_rad_s: tuple[float, float, float]
-    #: velocity, NED (m/s)
-    vel_ned_m_s: tuple[float, float, float]
-    #: in the air (MAV_LANDED_STATE_IN_AIR) and armed
-    airborne: bool
-
-    @property
-    def tilt_rad(self) -> float:
-        """Angle between the body z axis and the vertical."""
-        return math.acos(max(-1.0, min(1.0, math.cos(self.roll_rad) * math.cos(self.pitch_rad))))
 
 
 @dataclass(frozen=True)

@@ -4,8 +4,8 @@
 
     bench companion --vehicle udpin://127.0.0.1:14541 --arms serial:///tmp/dxl?baud=1000000 --record c.mcap
 
-Loop (:data:`LOOP_PERIOD_S`): drain MAVLink (:class:`~bench.companion.link.CompanionLink`), read the
-arms' last poll (the Dynamixel driver polls at :data:`ARMS_POLL_HZ` on its own thread), run
+Loop (:data:`LOOP_PERIOD_S`): drain MAVLink (:class:`~bench.devices.vehicle.companion_link.CompanionLink`),
+read the arms' last poll (the Dynamixel driver polls at :data:`ARMS_POLL_HZ` on its own thread), run
 :meth:`Companion.step`, then do what it says — arm goals through the driver (its travel clamp; the
 servos' profile velocity is the speed limit), holds, parameter pushes — and record everything:
 ``/companion/estimate``, ``/companion/morphology``, ``/companion/params`` (each push and its echo),
@@ -28,7 +28,6 @@ from dataclasses import dataclass, field
 from google.protobuf.message import Message
 
 from bench.companion.decision import Companion, Step
-from bench.companion.link import CompanionLink
 from bench.companion.records import (
     INFO,
     LOG_TOPIC,
@@ -40,6 +39,7 @@ from bench.companion.records import (
 )
 from bench.companion.samples import ArmsSample
 from bench.devices.arms.base import ArmSet
+from bench.devices.vehicle.companion_link import CompanionLink
 from bench.errors import BenchError
 from bench.telemetry import messages as m
 from bench.telemetry.recorder import Recorder

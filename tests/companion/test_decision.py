@@ -17,7 +17,8 @@ import pytest
 
 from bench.companion.decision import Companion, Policy
 from bench.companion.estimator import Gates, HoverEstimator
-from bench.companion.samples import ArmsSample, FlightSample
+from bench.companion.samples import ArmsSample
+from bench.devices.vehicle.flight_sample import FlightSample
 from bench.vehicles import load_vehicle
 
 SPEC = load_vehicle()

@@ -6,8 +6,14 @@
   adds ``sim://``, which starts the SITL in-process);
 - :mod:`.hw` — :class:`~.hw.VehicleLink`, MAVSDK-based, for flight scripts (arm, takeoff,
   offboard, land, gripper, parameters, telemetry) with the geofence and e-stop in our code;
-- :mod:`.param_client` — :class:`~.param_client.ParamClient`, pymavlink-based parameter
-  pull / push against any PX4-like vehicle (``bench params``);
+- :mod:`.mavlink_session` — :class:`~.mavlink_session.MavlinkSession`, the one pymavlink session
+  (identity, heartbeat, the wait for the autopilot, stream rates, parameter reads and writes
+  confirmed by their echo) that the two clients below stand on;
+- :mod:`.param_client` — :class:`~.param_client.ParamClient`, parameter pull / push against any
+  PX4-like vehicle (``bench params``);
+- :mod:`.companion_link` — :class:`~.companion_link.CompanionLink`, the companion computer's link
+  (streams in, non-blocking parameter pushes out), returning :mod:`.flight_sample`'s
+  :class:`~.flight_sample.FlightSample`;
 - :mod:`.params_file` — QGC ``.params`` files: read, write, diff;
 - :mod:`.param_codec` — PX4's bytewise INT32 encoding in the float field;
 - :mod:`.mavlink_dialect` — pymavlink's MAVLink 2 ``common`` dialect plus ESC_STATUS;
