@@ -263,7 +263,7 @@ class MavlinkSession:
 
     # --- receiving ----------------------------------------------------------------------------
     def _receive(self, deadline_s: float) -> Any | None:
-        """Wait until ``deadline_s`` at most for one message; it if it is the autopilot's, else None.
+        """Wait until ``deadline_s`` at most for one message: it, if it is the autopilot's, else None.
 
         The wait is cut short when our heartbeat or a parameter re-send falls due, so both keep
         their pace however long the caller waits.
