@@ -1,8 +1,7 @@
 """The simulated autopilot for the MAVLink session's tests, started in one place.
 
-It is started as ``tests/devices/test_params_client.py`` starts it (``build_sitl(SitlConfig(...))``,
-real time on a thread, no sensor noise), so a change of how a simulated bench is built is one edit
-here. :class:`FrameLog` is the server's frame recorder kept in memory: what the sim received and
+It is built as every simulated bench is (``build_sim(sim_spec(...))``, real time on a thread, no
+sensor noise). :class:`FrameLog` is the server's frame recorder kept in memory: what the sim received and
 sent (commands, acks, parameter messages), decoded back, so a test can count the PARAM_SETs that
 reached the autopilot.
 """
@@ -15,7 +14,8 @@ from collections.abc import Iterator
 from typing import Any
 
 from bench.devices.vehicle.mavlink_dialect import mavlink
-from bench.sim.sitl import Sitl, SitlConfig, build_sitl
+from bench.sim.build import build_sim, sim_spec
+from bench.sim.sitl import Sitl
 from bench.telemetry.messages import MavlinkFrame
 
 
@@ -46,6 +46,7 @@ class FrameLog:
 @contextlib.contextmanager
 def simulated_autopilot(*endpoints: str, recorder: FrameLog | None = None) -> Iterator[Sitl]:
     """The simulated autopilot serving ``endpoints`` (``udpin://`` / ``udpout://``) until the block ends."""
-    runner, _added = build_sitl(SitlConfig(mavlink=list(endpoints), noise=False, recorder=recorder))
+    runner = build_sim(sim_spec(links=endpoints, noise=False), recorder=recorder).sitl
+    assert runner is not None
     with runner:
         yield runner
