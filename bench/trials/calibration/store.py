@@ -273,6 +273,41 @@ def current_record(directory: Path | None = None) -> tuple[Path, CalibrationReco
     return path, _usable(path, load_record(path))
 
 
+@dataclass(frozen=True)
+class StoreEntry:
+    """A record as a list of the store shows it: its file, the record, and whether it is the one in use."""
+
+    path: Path
+    record: CalibrationRecord
+    current: bool
+
+    @property
+    def name(self) -> str:
+        return self.path.stem
+
+
+def store_entries(directory: Path | None = None) -> list[StoreEntry]:
+    """Every record, newest first, each marked whether ``current.toml`` names it (raises on a damaged one)."""
+    current = current_record(directory)
+    current_name = current[0].stem if current else None
+    return [StoreEntry(path, record, path.stem == current_name) for path, record in reversed(list_records(directory))]
+
+
+def find_record(name: str, directory: Path | None = None) -> Path | None:
+    """The record file named ``name`` (with or without ``.toml``) in the store, None when there is none."""
+    path = check_store(directory) / f"{Path(name).name.removesuffix('.toml')}.toml"
+    return path if path.is_file() else None
+
+
+def make_current(name: str, directory: Path | None = None) -> StoreEntry | None:
+    """:func:`set_current` of the record ``name`` and its entry now; None when the store has no such record."""
+    path = find_record(name, directory)
+    if path is None:
+        return None
+    set_current(path.name, directory=directory)
+    return next(e for e in store_entries(directory) if e.name == path.stem)
+
+
 def active_gamma() -> float | None:
     """gamma (W/N^1.5) of the calibration in use, or None when the store names none."""
     current = current_record()
