@@ -157,7 +157,11 @@ class Devices:
         return out
 
     # --- status --------------------------------------------------------------------------------
-    def status(self, vehicle_live: dict[str, Any] | None, running: dict[str, int]) -> dict[str, Any]:
+    def status(
+        self, vehicle_live: dict[str, Any] | None, running: dict[str, int], *, probe: bool = False
+    ) -> dict[str, Any]:
+        """The backend, each device's state and the job holding it (``running``: device -> job id);
+        ``vehicle_live``: the live stream's vehicle section; ``probe``: also :meth:`probe` the idle ones."""
         c = self.config
         with self._lock:
             stand = self._open.stand
@@ -181,7 +185,10 @@ class Devices:
         if vehicle_live is not None and running.get("vehicle") is not None:
             vehicle.update(phase=vehicle_live.get("phase"), landed=vehicle_live.get("landed"))
             arms.update(theta_deg=vehicle_live.get("theta_deg"), faulted=vehicle_live.get("faulted_arms", []))
-        return {"backend": c.backend, "stand": stand_state, "vehicle": vehicle, "arms": arms}
+        out = {"backend": c.backend, "stand": stand_state, "vehicle": vehicle, "arms": arms}
+        if probe:
+            out["probe"] = self.probe(running)
+        return out
 
 
 def stand_sample(s: Sample) -> dict[str, Any]:

@@ -27,6 +27,21 @@ log = logging.getLogger(__name__)
 PROGRESS_WRITE_S = 1.0
 
 
+def recording_name(job_id: int, what: str) -> str:
+    """The name of job ``job_id``'s recording in the recordings folder: ``job-ID-WHAT``."""
+    return f"job-{job_id}-{what}"
+
+
+def job_of_recording(name: str) -> int | None:
+    """The job that made the recording ``name`` (see :func:`recording_name`), None for any other file."""
+    if not name.startswith("job-"):
+        return None
+    try:
+        return int(name.split("-")[1])
+    except ValueError:
+        return None
+
+
 class Busy(UserError):
     """The device already runs a job."""
 
@@ -174,6 +189,14 @@ class JobManager:
         """Device -> the id of the job that holds it."""
         with self._lock:
             return {device: r.job["id"] for device, r in self._running.items()}
+
+    def writing(self, recording: str) -> tuple[str, int] | None:
+        """(device, job id) of the running job that writes the recording named ``recording``, or None."""
+        for device, job_id in self.running().items():
+            job = self.store.get(job_id)
+            if job and job.get("recording") == recording:
+                return device, job_id
+        return None
 
     def cancel(self, job_id: int, reason: str = "cancelled by the operator") -> bool:
         """Ask job ``job_id`` to stop (False when it is not running)."""

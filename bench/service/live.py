@@ -4,7 +4,8 @@ The job threads put what they see into the hub (:meth:`LiveHub.update`, never bl
 held for a dict assignment). One broadcaster task turns the state into one JSON text per tick and
 offers it to each client's queue of :data:`QUEUE_DEPTH`; a client whose queue is full (it has
 not taken a second's worth of messages) is dropped with close code 1013 ("try again later").
-So a slow or stuck client costs the bench nothing and the others nothing.
+So a slow or stuck client costs the bench nothing and the others nothing. :func:`follow` is one
+WebSocket client's side: its queue's texts out, until it goes, is dropped or the service stops.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ import threading
 import time
 from dataclasses import dataclass, field
 from typing import Any
+
+from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from bench.service.store import plain
 
@@ -107,3 +110,20 @@ class LiveHub:
             with contextlib.suppress(asyncio.QueueFull):
                 client.queue.put_nowait(None)
         self._clients.clear()
+
+
+async def follow(hub: LiveHub, ws: WebSocket) -> None:
+    """Send the hub's state to the accepted ``ws`` until the client goes, is dropped for being a second
+    behind (close code 1013, "too slow: dropped") or the service stops (1013, "service stopping")."""
+    client = hub.subscribe()
+    try:
+        while True:
+            text = await client.queue.get()
+            if text is None:
+                await ws.close(code=1013, reason="too slow: dropped" if client.dropped else "service stopping")
+                return
+            await ws.send_text(text)
+    except (WebSocketDisconnect, RuntimeError):
+        pass
+    finally:
+        hub.unsubscribe(client)

@@ -15,8 +15,9 @@ from typing import Any
 
 from bench.connect import open_stand
 from bench.errors import SpecError, UserError
+from bench.service.config import ServiceConfig
 from bench.service.devices import Devices, stand_sample
-from bench.service.jobs import JobContext, Work
+from bench.service.jobs import JobContext, JobManager, Work, recording_name
 from bench.service.models import SPEC_NAME, CalibrationRequest, SweepRequest, TrialRequest
 from bench.service.store import JobStore, plain
 from bench.tomlspec import read_toml
@@ -30,6 +31,8 @@ SWEEPS_DIR = REPO / "sweeps"
 #: a trial's climb and landing beside its hold, for the progress fraction, s
 TRIAL_OVERHEAD_S = 20.0
 LIVE_STAND_HZ = 20.0
+#: a calibration job's figure in its outputs folder (``calibrate_stand`` writes it)
+CALIBRATION_PLOT = "calibration.png"
 
 
 def shipped(folder: Path, name: str, what: str, field: str) -> Path:
@@ -43,6 +46,41 @@ def shipped(folder: Path, name: str, what: str, field: str) -> Path:
 
 def shipped_names(folder: Path) -> list[str]:
     return sorted(p.stem for p in folder.glob("*.toml"))
+
+
+def shipped_specs() -> dict[str, list[str]]:
+    """The shipped specs a request may name: ``trials/`` (``base``) and ``sweeps/`` (``sweep``, ``grid``)."""
+    return {"trials": shipped_names(TRIALS_DIR), "sweeps": shipped_names(SWEEPS_DIR)}
+
+
+def job_outputs(config: ServiceConfig, job_id: int) -> Path:
+    """The folder of job ``job_id``'s files (a calibration's fit and plot, a sweep's results)."""
+    return config.outputs / str(job_id)
+
+
+def calibration_plot(config: ServiceConfig, job_id: int) -> Path | None:
+    """Calibration job ``job_id``'s figure (the fit over the plateaus), None when it has none."""
+    path = job_outputs(config, job_id) / CALIBRATION_PLOT
+    return path if path.is_file() else None
+
+
+# --- starting each kind of job: the request checked in full, then the job -------------------
+def submit_trial(req: TrialRequest, devices: Devices, jobs: JobManager) -> dict[str, Any]:
+    """Start a hover or grasp trial as a job on the vehicle."""
+    spec, work = trial_work(req, devices, jobs.store)
+    return jobs.start(spec.kind, "vehicle", {"spec": spec.to_dict(), **req.model_dump(exclude_none=True)}, work)
+
+
+def submit_calibration(req: CalibrationRequest, devices: Devices, jobs: JobManager) -> dict[str, Any]:
+    """Start a stand sweep and its fit as a job on the stand."""
+    _spec, work = calibration_work(req, devices, jobs.store)
+    return jobs.start("calibration", "stand", req.model_dump(exclude_none=True), work)
+
+
+def submit_sweep(req: SweepRequest, devices: Devices, jobs: JobManager) -> dict[str, Any]:
+    """Start the hover grid (lockstep simulation) as a job on the simulator."""
+    _grid, work = grid_work(req, devices)
+    return jobs.start("sweep", "simulator", req.model_dump(exclude_none=True), work)
 
 
 # --- trials ----------------------------------------------------------------------------------
@@ -70,7 +108,7 @@ def trial_work(req: TrialRequest, devices: Devices, store: JobStore) -> tuple[Tr
     def work(ctx: JobContext) -> tuple[str, dict[str, Any]]:
         control = TrialControl()
         ctx.on_stop(lambda reason, estop: control.estop(reason) if estop else control.abort(reason))
-        record = devices.config.recordings / f"job-{ctx.job_id}-{spec.kind}.mcap"
+        record = devices.config.recordings / recording_name(ctx.job_id, f"{spec.kind}.mcap")
         record.parent.mkdir(parents=True, exist_ok=True)
         store.update(ctx.job_id, recording=record.name)
         sim_params = devices.sim_params if connect is None and devices.sim_params.is_file() else None
@@ -115,7 +153,7 @@ def calibration_work(req: CalibrationRequest, devices: Devices, store: JobStore)
     def work(ctx: JobContext) -> tuple[str, dict[str, Any]]:
         from bench.trials.calibration.run import calibrate_stand
 
-        out = devices.config.outputs / str(ctx.job_id)
+        out = job_outputs(devices.config, ctx.job_id)
         with open_stand(url, limits=spec.limits, slew_us_per_s=spec.slew_us_per_s, watchdog_s=spec.watchdog_s) as stand:
             ctx.on_stop(lambda reason, _estop: stand.estop(reason))
             devices.stand_opened(stand, ctx.job_id)
@@ -174,7 +212,7 @@ def _into_recordings(path: Path | None, devices: Devices, job_id: int) -> str | 
     """Move a job's recording into the recordings folder (where the API lists it); its new name."""
     if path is None or not path.is_file():
         return None
-    target = devices.config.recordings / f"job-{job_id}-{path.name}"
+    target = devices.config.recordings / recording_name(job_id, path.name)
     target.parent.mkdir(parents=True, exist_ok=True)
     path.replace(target)
     return target.name
@@ -200,7 +238,7 @@ def grid_work(req: SweepRequest, devices: Devices) -> tuple[Any, Work]:
             m = re.match(r"\[(\d+)/(\d+)\]", line)
             ctx.progress(int(m.group(1)) / int(m.group(2)) if m else None, line)  # raises once stopped
 
-        report = run_sweep(grid, devices.config.outputs / str(ctx.job_id), workers=req.workers, progress=progress)
+        report = run_sweep(grid, job_outputs(devices.config, ctx.job_id), workers=req.workers, progress=progress)
         out = plain(dataclasses.asdict(report))
         out["runs"] = total
         return "succeeded", out
