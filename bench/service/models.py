@@ -8,14 +8,19 @@ are the spec module's own, answered the same way.
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
 from bench.checks import MAX_SEED
+from bench.service.jobs import job_of_recording
 from bench.service.store import STATES
 from bench.trials.spec import FIELD_BOUNDS, MAX_OFFSET_M, MAX_PAYLOAD_KG
 from bench.trials.variants import VARIANTS
+
+if TYPE_CHECKING:
+    from bench.telemetry.listing import ListedRecording
+    from bench.trials.calibration.store import StoreEntry
 
 #: a name of a shipped spec (``trials/NAME.toml``, ``sweeps/NAME.toml``): no path can be spelled with it
 SPEC_NAME = r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$"
@@ -202,6 +207,20 @@ class RecordingOut(BaseModel):
     duration_s: float | None = None
     rrd: bool = False
 
+    @classmethod
+    def of(cls, listed: ListedRecording, *, rrd: bool) -> RecordingOut:
+        """A recording of the data folder as the list shows it (``rrd``: its .rrd was made)."""
+        return cls(
+            name=listed.name,
+            size_bytes=listed.size_bytes,
+            modified_utc=listed.modified_utc,
+            job_id=job_of_recording(listed.name),
+            metadata=listed.metadata,
+            topics=listed.topics,
+            duration_s=listed.duration_s,
+            rrd=rrd,
+        )
+
 
 class CalibrationOut(BaseModel):
     """A record of the calibration store; ``r2`` is None for a record not fitted here (the paper's gamma)."""
@@ -233,6 +252,22 @@ class CalibrationOut(BaseModel):
     created_utc: str
     source: str
     stand_id: str
+
+    @classmethod
+    def of(cls, entry: StoreEntry) -> CalibrationOut:
+        """A record of the calibration store and whether it is the one in use."""
+        r = entry.record
+        return cls(
+            name=entry.name,
+            gamma_w_per_n1_5=r.gamma_w_per_n1_5,
+            r2=r.r2,
+            n_points=r.n_points,
+            status=r.status,
+            current=entry.current,
+            created_utc=r.created_utc,
+            source=r.source,
+            stand_id=r.stand_id,
+        )
 
 
 class EstopOut(BaseModel):

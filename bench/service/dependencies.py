@@ -1,0 +1,99 @@
+"""What a route gets from the service, as FastAPI dependencies: its shared state and the things a path names.
+
+:func:`~bench.service.api.create_app` puts the service's state on ``app.state`` (``config``,
+``store``, ``jobs``, ``hub``, ``devices``); ``get_*`` read it back for a request or a WebSocket,
+so a route declares what it uses (``jobs: JobsDep``) and a test app can hold a state of its own.
+:func:`existing_job` and :func:`named_recording` turn a path's id or name into the thing, or a 404;
+:func:`vehicle_free` is the 409 of a request for a vehicle a job flies.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any
+
+from fastapi import Depends
+from fastapi import Path as PathParam
+from starlette.requests import HTTPConnection
+
+from bench.service.config import ServiceConfig
+from bench.service.devices import Devices
+from bench.service.jobs import JobManager
+from bench.service.live import LiveHub
+from bench.service.models import RECORDING_NAME
+from bench.service.problems import HTTPProblem
+from bench.service.store import JobStore
+from bench.telemetry.listing import recording_in
+
+
+def get_config(conn: HTTPConnection) -> ServiceConfig:
+    config: ServiceConfig = conn.app.state.config
+    return config
+
+
+def get_store(conn: HTTPConnection) -> JobStore:
+    store: JobStore = conn.app.state.store
+    return store
+
+
+def get_jobs(conn: HTTPConnection) -> JobManager:
+    jobs: JobManager = conn.app.state.jobs
+    return jobs
+
+
+def get_hub(conn: HTTPConnection) -> LiveHub:
+    hub: LiveHub = conn.app.state.hub
+    return hub
+
+
+def get_devices(conn: HTTPConnection) -> Devices:
+    devices: Devices = conn.app.state.devices
+    return devices
+
+
+ConfigDep = Annotated[ServiceConfig, Depends(get_config)]
+StoreDep = Annotated[JobStore, Depends(get_store)]
+JobsDep = Annotated[JobManager, Depends(get_jobs)]
+HubDep = Annotated[LiveHub, Depends(get_hub)]
+DevicesDep = Annotated[Devices, Depends(get_devices)]
+
+#: a job's id in a path
+JobId = Annotated[int, PathParam(ge=1, le=2**62)]
+#: a recording's file name in a path (no path can be spelled with it)
+RecordingName = Annotated[str, PathParam(pattern=RECORDING_NAME)]
+
+
+def existing_job(job_id: JobId, store: StoreDep) -> dict[str, Any]:
+    """The job ``job_id`` of the history (404 naming ``job_id`` when there is none)."""
+    job = store.get(job_id)
+    if job is None:
+        raise HTTPProblem(404, f"no job {job_id}", "job_id")
+    return job
+
+
+ExistingJob = Annotated[dict[str, Any], Depends(existing_job)]
+
+
+@dataclass(frozen=True)
+class NamedRecording:
+    """A recording of the data folder: the name the request gave and its file."""
+
+    name: str
+    path: Path
+
+
+def named_recording(name: RecordingName, config: ConfigDep) -> NamedRecording:
+    """The recording ``name`` in the data folder's recordings (404 naming ``name`` when there is none)."""
+    path = recording_in(config.recordings, name)
+    if path is None:
+        raise HTTPProblem(404, f"no recording {name}", "name")
+    return NamedRecording(name, path)
+
+
+RecordingDep = Annotated[NamedRecording, Depends(named_recording)]
+
+
+def vehicle_free(jobs: JobsDep) -> None:
+    """:class:`~bench.service.jobs.Busy` (409) while a job flies the vehicle."""
+    jobs.check_free("vehicle")

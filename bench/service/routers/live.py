@@ -1,0 +1,19 @@
+"""The live telemetry stream: ``WS /api/live`` (:mod:`bench.service.live` has the hub behind it)."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, WebSocket
+
+from bench.service.auth import LiveReader
+from bench.service.dependencies import HubDep
+from bench.service.live import follow
+
+router = APIRouter()
+
+
+@router.websocket("/api/live", dependencies=[LiveReader])
+async def live(ws: WebSocket, hub: HubDep) -> None:
+    """The bench's state at ~20 Hz as JSON: jobs and their progress, the vehicle (rotor thrusts, arm
+    angles, position, estimate), the stand. A client a second behind is dropped (close code 1013)."""
+    await ws.accept()
+    await follow(hub, ws)
