@@ -108,3 +108,31 @@ def test_dump_toml_writes_what_tomllib_reads() -> None:
     back = tomllib.loads(store.dump_toml(doc, "header\nline 2"))
     assert back["a"] == 1 and math.isnan(back["b"]) and back["c"][1] == -math.inf and back["s"] == doc["s"]
     assert back["nested"] == {"deep": {"v": 2}, "w": "x"} and "none" not in back and back["key with space"] == 1
+
+
+def test_the_store_lists_newest_first_and_marks_the_current_record(folder: Path) -> None:
+    assert store.store_entries() == []
+    older = store.save_record(RECORD)
+    newer = store.save_record(replace(RECORD, name="20260202T000000Z-SIM-1", created_utc="2026-02-02T00:00:00Z"))
+    rejected = store.save_record(
+        replace(RECORD, name="20260303T000000Z-SIM-1", created_utc="2026-03-03T00:00:00Z", status="rejected")
+    )
+    entries = store.store_entries()
+    assert [e.name for e in entries] == [rejected.stem, newer.stem, older.stem]
+    assert not any(e.current for e in entries)
+    made = store.make_current(older.stem)
+    assert made is not None and made.current and made.name == older.stem and made.record.gamma_w_per_n1_5 == 9.31
+    assert [e.current for e in store.store_entries()] == [False, False, True]
+    assert store.make_current(f"{newer.stem}.toml") is not None  # the file name works too
+    assert [e.name for e in store.store_entries() if e.current] == [newer.stem]
+    with pytest.raises(CalibrationError, match="rejected"):
+        store.make_current(rejected.stem)
+    assert [e.name for e in store.store_entries() if e.current] == [newer.stem]  # unchanged
+
+
+def test_a_record_the_store_lacks_is_none_not_an_error(folder: Path) -> None:
+    store.save_record(RECORD)
+    assert store.find_record("nosuch") is None and store.make_current("nosuch") is None
+    assert store.find_record("../cal/" + RECORD.name) == folder / f"{RECORD.name}.toml"  # only the name counts
+    assert store.find_record(RECORD.name) == folder / f"{RECORD.name}.toml"
+    assert not (folder / store.CURRENT).exists()
