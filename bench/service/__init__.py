@@ -6,5 +6,11 @@
 * :mod:`.devices` - the backend (simulated, hardware, replay): where each device is, its health, the e-stop;
 * :mod:`.live` - the live telemetry stream (WebSocket, ~20 Hz, a slow client is dropped);
 * :mod:`.models` - the request and response bodies (pydantic), with the OpenAPI examples;
-* :mod:`.api` - the routes; ``static/`` - the operator page at ``/``.
+* :mod:`.runners` - each job's work, over the functions the CLI calls; :mod:`.params` - the
+  vehicle's parameters; :mod:`.estop` - the e-stop;
+* :mod:`.api` - ``create_app``: the state, the lifespan, the error handlers, the routers;
+* :mod:`.routers` - one router per resource; :mod:`.auth` - the token checks as dependencies;
+  :mod:`.dependencies` - the shared state and the things a path names, for the routes;
+  :mod:`.problems` - every error as one line and its field;
+* ``static/`` - the operator page at ``/``.
 """
