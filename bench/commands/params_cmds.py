@@ -17,6 +17,7 @@ if TYPE_CHECKING:
     from bench.devices.vehicle.params_file import ParamEntry
 
 DEFAULT_CONNECT = "udpin://0.0.0.0:14550"
+#: the shipped airframe file (bench.shipped.PARAMS_FILE), as the checkout spells it
 FIRMWARE_FILE = "firmware_params/morphing_quad.params"
 
 
@@ -139,11 +140,20 @@ def params_generate(
         bool, typer.Option("--check", help="write nothing; exit status 1 if the file differs from the generator")
     ] = False,
 ) -> None:
-    """Regenerate the airframe file from the model and the simulated firmware's defaults."""
+    """Regenerate the airframe file from the model and the simulated firmware's defaults.
+
+    In a checkout the default is the committed file; an installed package's own copy is not
+    rewritten (give -o).
+    """
     from bench.devices.vehicle.params_file import diff_params, read_params, write_params
+    from bench.shipped import IN_CHECKOUT
     from bench.sim.mavlink.airframe_file import FILE_COMMENT, generated_entries
     from bench.sim.mavlink.params import FIRMWARE_PARAMS
 
+    if output is None and not check and not IN_CHECKOUT:
+        raise ParamError(
+            f"{FIRMWARE_PARAMS} belongs to the installed package: give -o FILE (or run from a checkout)", field="output"
+        )
     path = output or FIRMWARE_PARAMS
     entries = generated_entries()
     if not check:

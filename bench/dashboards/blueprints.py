@@ -1,9 +1,10 @@
 """The dashboards' layouts as Rerun blueprints, built here and saved in the top-level ``dashboards/``.
 
 ``bench replay`` sends the blueprint of its dashboard with the data; the saved ``.rbl`` files are
-the same blueprints, for a recording converted elsewhere (``rerun RUN.rrd dashboards/flight.rbl``).
-Rewrite them after changing a layout with ``python -m bench.dashboards.blueprints`` (a test checks
-they hold the views built here).
+the same blueprints, for a recording converted elsewhere (``rerun RUN.rrd dashboards/flight.rbl``),
+and ship with the package (:data:`bench.shipped.DASHBOARDS`). Rewrite them after changing a layout
+with ``python -m bench.dashboards.blueprints``: in a checkout that writes the top-level files (the
+shipped folder is a link to them), or ``--dir`` elsewhere (a test checks they hold the views built here).
 
 - ``flight``: the vehicle in 3-D, the flight series, the state lanes, commands and decisions;
 - ``stand``: P against f with the fit, the raw samples over time, the plateaus;
@@ -18,10 +19,11 @@ from pathlib import Path
 
 import rerun.blueprint as rrb
 
+from bench import shipped
 from bench.dashboards import layout as L
 
-#: the repository's dashboards/ folder
-DASHBOARDS_DIR = Path(__file__).resolve().parents[2] / "dashboards"
+#: the saved blueprints: the checkout's dashboards/ in a checkout, the installed copies in a wheel
+DASHBOARDS_DIR = shipped.DASHBOARDS
 
 
 def _paths(roots: Sequence[str], *paths: str) -> list[str]:
@@ -133,9 +135,11 @@ def save_all(directory: Path = DASHBOARDS_DIR) -> list[Path]:
 
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--dir", type=Path, default=DASHBOARDS_DIR, help="where to write the .rbl files")
+    parser.add_argument("--dir", type=Path, default=None, help=f"where to write the .rbl files [{DASHBOARDS_DIR}]")
     args = parser.parse_args(argv)
-    for path in save_all(args.dir):
+    if args.dir is None and not shipped.IN_CHECKOUT:
+        parser.error(f"{DASHBOARDS_DIR} belongs to the installed package: give --dir DIR (or run from a checkout)")
+    for path in save_all(args.dir or DASHBOARDS_DIR):
         print(path)
 
 

@@ -19,14 +19,15 @@ from bench.service.devices import Devices, stand_sample
 from bench.service.jobs import JobContext, Work
 from bench.service.models import SPEC_NAME, CalibrationRequest, SweepRequest, TrialRequest
 from bench.service.store import JobStore, plain
+from bench.shipped import SWEEPS, TRIALS
 from bench.tomlspec import read_toml
 from bench.trials.calibration.spec import SweepSpec, load_sweep_spec, parse_sweep_spec
 from bench.trials.spec import TrialSpec, parse_trial_spec
 from bench.trials.trial import TrialControl, run_trial
 
-REPO = Path(__file__).resolve().parents[2]
-TRIALS_DIR = REPO / "trials"
-SWEEPS_DIR = REPO / "sweeps"
+#: the shipped specs a request may name (package data, :mod:`bench.shipped`)
+TRIALS_DIR = TRIALS
+SWEEPS_DIR = SWEEPS
 #: a trial's climb and landing beside its hold, for the progress fraction, s
 TRIAL_OVERHEAD_S = 20.0
 LIVE_STAND_HZ = 20.0

@@ -1,10 +1,13 @@
 """Render ``docs/topics.md`` from the topic catalogue and the message descriptors.
 
-``python -m bench.telemetry.topics_doc`` rewrites the page; a test checks it is current.
+``python -m bench.telemetry.topics_doc`` rewrites the page, run from the checkout's root (``--out FILE``
+writes it elsewhere); a test checks it is current. The page is documentation, not package data.
 """
 
 from __future__ import annotations
 
+import argparse
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -16,7 +19,8 @@ from bench.telemetry.topics import TOPICS
 if TYPE_CHECKING:  # the C (upb) descriptors protobuf hands out at run time, as types-protobuf names them
     from google._upb import _message as upb
 
-TOPICS_MD = Path(__file__).resolve().parents[2] / "docs" / "topics.md"
+#: where the page lives in a checkout, from its root
+TOPICS_MD = Path("docs") / "topics.md"
 
 _HEADER = """# Topics
 
@@ -96,9 +100,16 @@ def render() -> str:
     return "\n".join(out)
 
 
-def main() -> None:
-    """Rewrite docs/topics.md."""
-    TOPICS_MD.write_text(render())
+def main(argv: Sequence[str] | None = None) -> None:
+    """Rewrite docs/topics.md (or ``--out FILE``); exit status 2 if its folder is not there."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=TOPICS_MD, help="the page to write [default: %(default)s]")
+    args = parser.parse_args(argv)
+    if not args.out.parent.is_dir():
+        where = "run from the checkout's root, or give --out FILE" if args.out == TOPICS_MD else "no such folder"
+        parser.error(f"cannot write {args.out}: {args.out.parent}/ is not there ({where})")
+    args.out.write_text(render())
+    print(args.out)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Vehicle spec files (TOML) and their validated loader.
 
-``load_vehicle()`` returns the paper's reference vehicle (``paper.toml`` beside this file);
+``load_vehicle()`` returns the paper's reference vehicle (``paper.toml`` beside this file, shipped
+package data: :data:`bench.shipped.VEHICLES`);
 ``load_vehicle(path)`` loads another. A bad file raises :class:`bench.errors.SpecError`
 naming the field, e.g. ``arm.length_m: must be > 0, got -1``.
 """
@@ -10,6 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from bench import shipped
 from bench.checks import check_int, check_number, short
 from bench.errors import SpecError
 from bench.model.vehicle import (
@@ -23,7 +25,7 @@ from bench.model.vehicle import (
 )
 from bench.tomlspec import read_toml
 
-PAPER_VEHICLE = Path(__file__).with_name("paper.toml")
+PAPER_VEHICLE = shipped.VEHICLES / "paper.toml"
 #: Upper bounds of the file's numbers: far beyond any multirotor a bench stand holds (the paper's
 #: is 2 kg and 0.4 m across), so that a number past them is a typo, not a vehicle. Every field
 #: has one; the unit-free ones are bounded where they are read.

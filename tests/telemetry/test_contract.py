@@ -82,6 +82,22 @@ def test_generated_imports_are_package_relative() -> None:
 
 
 def test_topics_md_is_current() -> None:
-    assert topics_doc.TOPICS_MD.read_text() == topics_doc.render(), "run `python -m bench.telemetry.topics_doc`"
+    checkout = Path(__file__).resolve().parents[2]
+    page = (checkout / topics_doc.TOPICS_MD).read_text()
+    assert page == topics_doc.render(), "run `python -m bench.telemetry.topics_doc`"
     for name in TOPICS:
         assert f"`{name}`" in topics_doc.render()
+
+
+def test_topics_md_writer_takes_its_path_and_refuses_a_missing_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "topics.md"
+    topics_doc.main(["--out", str(out)])
+    assert out.read_text() == topics_doc.render()
+    monkeypatch.chdir(tmp_path)  # not a checkout: no docs/ here, and nothing is written
+    with pytest.raises(SystemExit) as exit_:
+        topics_doc.main([])
+    assert exit_.value.code == 2
+    assert "docs/ is not there (run from the checkout's root" in capsys.readouterr().err
+    assert not (tmp_path / "docs").exists()

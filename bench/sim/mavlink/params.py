@@ -1,7 +1,8 @@
 """The simulated autopilot's parameter store: names, types, values and their MAVLink indices.
 
 The table is loaded from ``firmware_params/morphing_quad.params`` (the committed source the
-sim boots with), optionally overlaid by another .params file (``bench sim --params FILE``).
+sim boots with, shipped as package data: :data:`bench.shipped.PARAMS_FILE`), optionally overlaid
+by another .params file (``bench sim --params FILE``).
 Indices follow the file order, which the generator (:mod:`bench.sim.mavlink.airframe_file`)
 keeps alphabetical as PX4 does.
 """
@@ -11,12 +12,13 @@ from __future__ import annotations
 from collections.abc import Iterable
 from pathlib import Path
 
+from bench import shipped
 from bench.devices.vehicle import param_codec
 from bench.devices.vehicle.params_file import ParamEntry, make_entry, read_params
 from bench.errors import ParamError
 
 #: the parameter file the simulated airframe boots with
-FIRMWARE_PARAMS = Path(__file__).resolve().parents[3] / "firmware_params" / "morphing_quad.params"
+FIRMWARE_PARAMS = shipped.PARAMS_FILE
 
 
 class ParamTable:
