@@ -1,17 +1,20 @@
 """The `bench` command line: one Typer app; each area registers its commands.
 
 Each module in ``bench.commands`` exposes ``register(app)``. Errors the user can cause
-(:class:`bench.errors.UserError`) print one line and exit with status 2.
+(:class:`bench.errors.UserError`) print one line and exit with status 2. The one global option,
+``--project DIR``, names the project folder (:mod:`bench.project`) for the command it runs.
 """
 
 from __future__ import annotations
 
 import importlib
 import sys
-from typing import NoReturn
+from pathlib import Path
+from typing import Annotated, NoReturn
 
 import typer
 
+from bench import project
 from bench.errors import UserError
 
 app = typer.Typer(
@@ -21,6 +24,26 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
+
+
+@app.callback()
+def _root(
+    ctx: typer.Context,
+    project_dir: Annotated[
+        Path | None,
+        typer.Option(
+            "--project",
+            metavar="DIR",
+            help=f"the lab's project folder: calibrations/, recordings/, default outputs "
+            f"(default: ${project.PROJECT_ENV}, else the current directory)",
+        ),
+    ] = None,
+) -> None:
+    """Test bench for the morphing quadrotor: model, simulation, calibration, trials, logs."""
+    project.choose(project_dir)
+    ctx.call_on_close(lambda: project.choose(None))  # the choice lasts as long as the command
+    project.check()
+
 
 #: command modules in the order their commands appear in `bench --help`
 COMMAND_MODULES = (

@@ -16,7 +16,7 @@ BENCH = Path(__file__).resolve().parents[1] / "bench"
 
 #: bottom to top; each entry: the layer's name and the module prefixes it holds
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("ground", ("bench.errors", "bench.checks", "bench.files", "bench.tomlspec", "bench.shipped")),
+    ("ground", ("bench.errors", "bench.checks", "bench.files", "bench.tomlspec", "bench.shipped", "bench.project")),
     ("model", ("bench.model",)),
     ("vehicles", ("bench.vehicles",)),
     ("telemetry", ("bench.telemetry",)),

@@ -21,20 +21,31 @@ def serve(
         ),
     ] = None,
     backend: Annotated[str, typer.Option(help="sim (the built-in simulated hardware) | hw | replay")] = "sim",
-    data: Annotated[Path, typer.Option(help="the service's folder: job history, recordings, job outputs")] = Path(
-        "bench-data"
-    ),
+    data: Annotated[
+        Path | None,
+        typer.Option(
+            help="the service's folder: job history, recordings, job outputs "
+            "(default: bench-data in the project folder)"
+        ),
+    ] = None,
     stand: Annotated[str | None, typer.Option(help="hw: the stand, e.g. serial:///dev/ttyACM0")] = None,
     vehicle: Annotated[str | None, typer.Option(help="hw: the vehicle's MAVLink, e.g. udpin://0.0.0.0:14540")] = None,
     arms: Annotated[str | None, typer.Option(help="hw: the arm servos (the companion runs here)")] = None,
-    recording: Annotated[Path | None, typer.Option(help="replay: the stand sweep to replay")] = None,
+    recording: Annotated[
+        Path | None,
+        typer.Option(
+            help="replay: the stand sweep to replay (default: recordings/stand_sweep.mcap in the project folder)"
+        ),
+    ] = None,
 ) -> None:
     """Serve the bench over HTTP: jobs (calibrations, trials, sweeps), recordings, live telemetry, e-stop,
     and the operator page at /. Loopback and the simulated hardware by default."""
     import uvicorn
 
+    from bench import project
     from bench.service.api import create_app
     from bench.service.config import BACKENDS, ServiceConfig, resolve_token
+    from bench.service.devices import default_stand_recording
 
     check_int("--port", port, ge=1, le=65535)
     if backend not in BACKENDS:
@@ -47,6 +58,14 @@ def serve(
         raise UserError("--recording goes with --backend replay", field="recording")
     if recording is not None and not recording.is_file():
         raise UserError(f"--recording {recording}: no such file", field="recording")
+    if backend == "replay" and recording is None:
+        recording = default_stand_recording()
+        if not recording.is_file():
+            raise UserError(
+                f"--backend replay needs --recording REC.mcap: there is no {recording} ({project.current().where})",
+                field="recording",
+            )
+    data = data or project.current().output("bench-data")
     if data.exists() and not data.is_dir():
         raise UserError(f"--data {data}: exists and is not a folder", field="data")
     the_token, generated = resolve_token(host, token)

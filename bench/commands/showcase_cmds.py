@@ -9,14 +9,21 @@ import typer
 
 
 def showcase(
-    out: Annotated[Path, typer.Option("--out", "-o", help="folder for the recordings, figures and summary")] = Path(
-        "demo-out"
-    ),
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out",
+            "-o",
+            help="folder for the recordings, figures and summary (default: demo-out in the project folder)",
+        ),
+    ] = None,
 ) -> None:
     """Calibrate on the simulated stand, hover morphing vs fixed with 1 kg off centre, grasp and drop."""
+    from bench import project
     from bench.errors import UserError
     from bench.trials.showcase import run_showcase
 
+    out = out or project.current().output("demo-out")
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a folder", field="out")
     s = run_showcase(out, lambda line: typer.echo(line, err=True))

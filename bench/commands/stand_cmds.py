@@ -19,6 +19,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from bench import project, shipped
 from bench.checks import check_int, check_number
 from bench.commands.connect_opt import accept, connect_help, connect_option
 from bench.connect import open_stand
@@ -27,13 +28,13 @@ from bench.devices.stand.hw import DEFAULT_BAUD, ESTOP_CONFIRM_S, send_estop
 from bench.devices.stand.protocol import MAX_STREAM_HZ
 from bench.errors import CalibrationError, DeviceError, SafetyTrip, SpecError, UserError
 from bench.trials.calibration.spec import SweepSpec, load_sweep_spec, recorded_sweep_spec, spec_differences
-from bench.trials.calibration.store import calibration_dir, current_record, scan_store, set_current
+from bench.trials.calibration.store import calibration_dir, current_record, scan_store, set_current, where
+from bench.vehicles import load_vehicle
 
 if TYPE_CHECKING:  # the fit pulls in scipy and matplotlib: import it only when calibrating
     from bench.trials.calibration.run import CalibrationOutcome
 
-REPO = Path(__file__).resolve().parents[2]
-DEFAULT_SPEC = REPO / "sweeps" / "default.toml"
+DEFAULT_SPEC = shipped.SWEEPS / "default.toml"
 DEFAULT_CONNECT = "sim://?time_scale=20"
 EXAMPLES = {
     "serial": "serial:///dev/ttyACM0?baud=921600",
@@ -117,7 +118,7 @@ def _present(outcome: CalibrationOutcome, as_json: bool, source: str) -> None:
 
 
 def _out_dir(out: Path | None) -> Path:
-    return out or Path("out") / "calibration" / _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return out or project.current().output("out") / "calibration" / _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
 
 
 def calibrate(
@@ -127,9 +128,14 @@ def calibrate(
     backend: Backend | None = typer.Option(None, "--backend", help="sim, or replay with --recording"),
     recording: Path | None = typer.Option(None, "--recording", help="the MCAP to replay (--backend replay)"),
     spec_path: Path | None = typer.Option(
-        None, "--spec", help="sweep spec TOML [default: sweeps/default.toml; for a replay the recording's own]"
+        None,
+        "--spec",
+        help="sweep spec TOML, or the name of a shipped one (sweeps/*.toml) "
+        "(default: default; for a replay the recording's own)",
     ),
-    out: Path | None = typer.Option(None, "-o", "--out", help="output folder [default: out/calibration/<time>]"),
+    out: Path | None = typer.Option(
+        None, "-o", "--out", help="output folder (default: out/calibration/<time> in the project folder)"
+    ),
     from_csv: Path | None = typer.Option(None, "--from-csv", help="fit an RCbenchmark / Tyto CSV log instead"),
     min_thrust_n: float | None = typer.Option(None, "--min-thrust", help="leave out plateaus below this, N"),
     settle_s: float = typer.Option(1.0, "--settle", help="CSV continuous logs: settling time dropped per step, s"),
@@ -223,7 +229,7 @@ def _sweep_spec(spec_path: Path | None, replayed: str | None) -> SweepSpec:
     recorded = recorded_sweep_spec(replayed) if replayed is not None else None
     if spec_path is None:
         return recorded if recorded is not None else load_sweep_spec(DEFAULT_SPEC)
-    spec = load_sweep_spec(spec_path)
+    spec = load_sweep_spec(shipped.find_spec(spec_path, shipped.SWEEPS, "sweep spec"))
     if recorded is not None:
         differ = spec_differences(spec, recorded)
         if differ:
@@ -316,6 +322,14 @@ def calibrations() -> None:
 
     A damaged record is listed as such and the command exits with status 2 naming it.
     """
+    folder = calibration_dir()
+    if not folder.exists():
+        gamma = load_vehicle().rotor.gamma_w_per_n1_5
+        typer.echo(
+            f"no calibration store at {where(folder)}: the model uses the vehicle spec's gamma = {gamma:g} W/N^1.5 "
+            "(the paper's eq 23); `bench calibrate` writes the first record there"
+        )
+        return
     records, damaged = scan_store()
     current: str | None = None
     damaged_current: CalibrationError | None = None

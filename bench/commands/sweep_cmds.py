@@ -11,7 +11,10 @@ import typer
 def sweep(
     spec: Annotated[
         Path | None,
-        typer.Argument(help="the grid (TOML; default: the paper's, as sweeps/paper_hover_grid.toml spells it)"),
+        typer.Argument(
+            help="the grid (TOML, or the name of a shipped one in sweeps/; "
+            "default: the paper's, as sweeps/paper_hover_grid.toml spells it)"
+        ),
     ] = None,
     workers: Annotated[
         int | None, typer.Option(help="local worker processes (default: one per CPU); with --ray local, its CPUs")
@@ -26,7 +29,8 @@ def sweep(
         ),
     ] = None,
     out: Annotated[
-        Path | None, typer.Option("--out", "-o", help="output folder (default: sweep-<the spec's name>)")
+        Path | None,
+        typer.Option("--out", "-o", help="output folder (default: sweep-<the spec's name> in the project folder)"),
     ] = None,
 ) -> None:
     """Fly the hover grid (payload offsets x variants x seeds) with the companion in the loop.
@@ -35,11 +39,12 @@ def sweep(
 
     Runs already there with the same flight settings are not flown again.
     """
+    from bench import project, shipped
     from bench.trials.sweep.grid import HoverGrid, load_grid
     from bench.trials.sweep.runner import run_sweep
 
-    grid = load_grid(spec) if spec is not None else HoverGrid()
-    report = run_sweep(grid, out or Path(f"sweep-{grid.name}"), workers=workers, ray_address=ray)
+    grid = load_grid(shipped.find_spec(spec, shipped.SWEEPS, "grid spec")) if spec is not None else HoverGrid()
+    report = run_sweep(grid, out or project.current().output(f"sweep-{grid.name}"), workers=workers, ray_address=ray)
     typer.echo(
         f"{report.out_dir}: {report.total} runs ({report.flown} flown now, {report.reused} reused, "
         f"{report.crashed} crashed) in {report.wall_time_s:.1f} s"

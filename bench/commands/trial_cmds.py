@@ -17,13 +17,21 @@ trial_app = typer.Typer(
     no_args_is_help=True,
 )
 
-SpecArg = Annotated[Path | None, typer.Argument(help="trial spec TOML (trials/*.toml); flags override it")]
+SpecArg = Annotated[
+    Path | None,
+    typer.Argument(
+        help="trial spec TOML, or the name of a shipped one (trials/*.toml: hover_offset); flags override it"
+    ),
+]
 VehicleOpt = Annotated[str | None, typer.Option(help="morphing | morphing-conventional | fixed")]
 MassOpt = Annotated[float | None, typer.Option("--payload-mass", help="payload mounted from the start, kg")]
 AtOpt = Annotated[tuple[float, float] | None, typer.Option("--payload-at", help="its body x, y in m")]
 DurationOpt = Annotated[float | None, typer.Option("--duration", help="hover: the hold, s")]
 SeedOpt = Annotated[int | None, typer.Option(help="seed of the simulator's noise, gusts and rotor spread")]
-RecordOpt = Annotated[Path | None, typer.Option("--record", "-o", help="the MCAP file (default trial-KIND-TIME.mcap)")]
+RecordOpt = Annotated[
+    Path | None,
+    typer.Option("--record", "-o", help="the MCAP file (default trial-KIND-TIME.mcap in the project folder)"),
+]
 JsonOpt = Annotated[bool, typer.Option("--json", help="print the summary as JSON on stdout")]
 ConnectOpt = Annotated[
     str | None, typer.Option(help="fly a real vehicle or an outside simulator, e.g. udpin://0.0.0.0:14540")
@@ -53,6 +61,7 @@ def _run(
     arms: str | None = None,
     companion_link: str | None = None,
 ) -> None:
+    from bench import project, shipped
     from bench.trials.spec import load_trial_spec
     from bench.trials.trial import run_trial
 
@@ -63,6 +72,8 @@ def _run(
         "payload.at_m": payload_at,
         "flight.hover_s": duration,
     }
+    if spec_path is not None:
+        spec_path = shipped.find_spec(spec_path, shipped.TRIALS, "trial spec")
     spec = load_trial_spec(spec_path, kind=kind, overrides=overrides)
     from bench.devices.uri import MAVLINK_SCHEMES, parse
 
@@ -74,7 +85,7 @@ def _run(
         parse(arms, allowed=("serial", "sim"))
     if companion_link is not None:
         parse(companion_link, allowed=MAVLINK_SCHEMES)
-    out = record or Path(f"trial-{kind}-{time.strftime('%Y%m%d-%H%M%S')}.mcap")
+    out = record or project.current().output(f"trial-{kind}-{time.strftime('%Y%m%d-%H%M%S')}.mcap")
     if out.exists() and out.is_dir():
         raise UserError(f"--record {out}: is a directory", field="record")
     if not out.parent.is_dir():

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from bench import project
 from bench.devices.stand.base import Sample, Stand
 from bench.devices.uri import parse
 from bench.errors import UserError
@@ -29,8 +30,12 @@ from bench.service.config import ServiceConfig
 #: the simulated stand of the ``sim`` backend: 5x faster than real time (``bench calibrate`` runs it at 20x;
 #: the service shares its cores with a simulated flight, and a starved 20x stand trips its own timeouts)
 SIM_STAND = "sim://?seed=1&time_scale=5"
-REPO = Path(__file__).resolve().parents[2]
-DEFAULT_STAND_RECORDING = REPO / "recordings" / "stand_sweep.mcap"
+
+
+def default_stand_recording() -> Path:
+    """The replay backend's stand sweep without ``--recording``: ``recordings/stand_sweep.mcap`` in the
+    project folder (:mod:`bench.project`)."""
+    return project.current().recordings / "stand_sweep.mcap"
 
 
 class NoDevice(UserError):
@@ -63,7 +68,7 @@ class Devices:
         if c.backend == "sim":
             return SIM_STAND
         if c.backend == "replay":
-            return f"replay://{c.replay_recording or DEFAULT_STAND_RECORDING}"
+            return f"replay://{c.replay_recording or default_stand_recording()}"
         if c.stand_url is None:
             raise NoDevice("the hw backend has no stand: start the service with --stand serial://DEVICE", field="stand")
         return c.stand_url

@@ -1,29 +1,28 @@
 """The whole bench on its simulated hardware, in about two minutes (``bench showcase``, ``make demo``).
 
-1. calibrate the rotor power law on the simulated stand (``sweeps/quick.toml``), into the
-   output folder's own calibration store (the lab's store is not touched);
+1. calibrate the rotor power law on the simulated stand (the shipped ``sweeps/quick.toml``), into
+   the output folder's own calibration store, ``OUT/calibrations`` (the lab's store is not touched,
+   and its calibration in use stays the one the flights and their recordings name);
 2. hover with 1 kg unknown to the firmware at (0, +0.15 m): the morphing vehicle with the
    adaptive companion, then the fixed X;
-3. one grasp-and-drop (``trials/grasp_drop.toml``);
+3. one grasp-and-drop (the shipped ``trials/grasp_drop.toml``);
 4. a summary of what was measured and where every file is (``summary.json`` beside them).
 """
 
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from bench import shipped
 from bench.connect import open_stand
 from bench.trials.calibration.run import calibrate_stand
 from bench.trials.calibration.spec import load_sweep_spec
-from bench.trials.calibration.store import CALIBRATION_DIR_ENV
 from bench.trials.spec import load_trial_spec
 from bench.trials.trial import run_trial
 
-REPO = Path(__file__).resolve().parents[2]
 STAND_URL = "sim://?seed=1&time_scale=20"
 HOVER = {"payload.mass_kg": 1.0, "payload.at_m": (0.0, 0.15), "flight.hover_s": 16.0, "flight.settle_hold_s": 8.0}
 
@@ -33,13 +32,14 @@ Progress = Callable[[str], None]
 def run_showcase(out: Path, progress: Progress, *, seed: int = 1) -> dict[str, Any]:
     """Run the four steps into ``out``; the summary (also written to ``out/summary.json``)."""
     out.mkdir(parents=True, exist_ok=True)
-    os.environ[CALIBRATION_DIR_ENV] = str(out / "calibrations")
     summary: dict[str, Any] = {"out": str(out)}
 
     progress("1/4 calibrating the rotor power law on the simulated stand")
-    spec = load_sweep_spec(REPO / "sweeps" / "quick.toml")
+    spec = load_sweep_spec(shipped.SWEEPS / "quick.toml")
     with open_stand(STAND_URL, limits=spec.limits, slew_us_per_s=spec.slew_us_per_s, watchdog_s=spec.watchdog_s) as st:
-        cal = calibrate_stand(st, spec, out / "calibration", source_path=STAND_URL, activate=False)
+        cal = calibrate_stand(
+            st, spec, out / "calibration", source_path=STAND_URL, activate=False, store=out / "calibrations"
+        )
     fit = cal.fit
     summary["calibration"] = {
         "gamma_w_per_n1_5": fit.gamma_w_per_n1_5 if fit else None,
@@ -54,7 +54,7 @@ def run_showcase(out: Path, progress: Progress, *, seed: int = 1) -> dict[str, A
         summary[f"hover_{vehicle}"] = run_trial(trial, out / f"hover_{vehicle}.mcap", progress=_indent(progress))
 
     progress("4/4 grasp and drop, 0.5 kg at (0, +0.20 m)")
-    grasp = load_trial_spec(REPO / "trials" / "grasp_drop.toml", kind="grasp", overrides={"seed": seed})
+    grasp = load_trial_spec(shipped.TRIALS / "grasp_drop.toml", kind="grasp", overrides={"seed": seed})
     summary["grasp"] = run_trial(grasp, out / "grasp_drop.mcap", progress=_indent(progress))
 
     m, x = summary["hover_morphing"], summary["hover_fixed"]

@@ -101,7 +101,7 @@ def test_human_output_and_stand_helpers(tmp_path: Path) -> None:
         (["calibrate", "--backend", "replay"], UserError, "needs --recording"),
         (["calibrate", "-c", "sim://?warp=9", "--spec", QUICK], BadConnectionString, "unknown option"),
         (["calibrate", "--min-thrust", "-1"], UserError, "--min-thrust"),
-        (["stand", "use", "nothing-like-it"], CalibrationError, "cannot read"),
+        (["stand", "use", "nothing-like-it"], CalibrationError, "no calibration store at"),  # no store yet
         (["stand", "estop", "-c", "sim://"], BadConnectionString, "sim:// is not accepted here"),
     ],
 )

@@ -69,8 +69,11 @@ def test_the_active_calibration_reaches_the_model(folder: Path) -> None:
 
 
 def test_repository_store_defaults_to_the_paper(monkeypatch: pytest.MonkeyPatch) -> None:
+    checkout = Path(__file__).resolve().parents[2]
     monkeypatch.delenv(store.CALIBRATION_DIR_ENV)
-    assert store.calibration_dir() == store.REPO_CALIBRATION_DIR
+    monkeypatch.delenv("BENCH_PROJECT", raising=False)
+    monkeypatch.chdir(checkout)  # the checkout is a project folder: its store is the committed one
+    assert store.calibration_dir() == checkout / "calibrations" / "rotor"
     current = store.current_record()
     assert current is not None and current[0].name == "paper-eq23.toml"
     assert store.active_gamma() == 8.9

@@ -1,4 +1,9 @@
-"""Arm angle <-> servo ticks, per arm, from ``calibrations/arms.toml``.
+"""Arm angle <-> servo ticks, per arm, from the project folder's ``calibrations/arms.toml``.
+
+Without that file (a project folder that has none, :mod:`bench.project`) every backend uses
+:data:`REFERENCE`, the bench's reference mounting, which the simulated bus mounts its servos by;
+a lab whose servos sit otherwise keeps its own file in its project folder (or names it with the
+connection string's ``?calibration=FILE``). The calibration's ``source`` says which was used.
 
 ``ticks = zero_ticks + direction * theta_rad * 4096 / (2 pi)`` (4096 ticks a turn, the
 XM430's Present Position unit of 0.088 deg). :meth:`ArmServoCal.travel_ticks` gives the
@@ -13,13 +18,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from bench import project
 from bench.errors import CalibrationError
 from bench.tomlspec import read_toml
 
 TICKS_PER_REV = 4096
 RAD_PER_TICK = 2.0 * math.pi / TICKS_PER_REV
-#: ``calibrations/arms.toml`` at the top of the repository
-DEFAULT_CALIBRATION_PATH = Path(__file__).resolve().parents[3] / "calibrations" / "arms.toml"
 
 
 @dataclass(frozen=True)
@@ -72,6 +76,19 @@ class ArmsCalibration:
         return out
 
 
+#: the bench's reference mounting (as the repository's ``calibrations/arms.toml`` holds it): servo
+#: ids 1..4 on arms 1..4, every servo the same way up, zero at 1024 / 2048 ticks alternately
+REFERENCE = ArmsCalibration(
+    arms=(
+        ArmServoCal(arm=1, servo_id=1, zero_ticks=1024, direction=1),
+        ArmServoCal(arm=2, servo_id=2, zero_ticks=2048, direction=1),
+        ArmServoCal(arm=3, servo_id=3, zero_ticks=1024, direction=1),
+        ArmServoCal(arm=4, servo_id=4, zero_ticks=2048, direction=1),
+    ),
+    source="built-in reference",
+)
+
+
 def parse_calibration(doc: dict[str, Any], source: str = "<dict>") -> ArmsCalibration:
     """Validate a parsed ``arms.toml`` document; errors name the field."""
 
@@ -113,7 +130,13 @@ def parse_calibration(doc: dict[str, Any], source: str = "<dict>") -> ArmsCalibr
 
 
 def load_calibration(path: str | Path | None = None) -> ArmsCalibration:
-    """Load ``calibrations/arms.toml`` (or ``path``); ``CalibrationError`` naming the field if bad."""
-    p = Path(path) if path is not None else DEFAULT_CALIBRATION_PATH
+    """Load ``path``, else the project folder's ``calibrations/arms.toml``, else :data:`REFERENCE`
+    when the project folder has none; ``CalibrationError`` naming the field if a file is bad."""
+    if path is None:
+        p = project.current().arms_calibration
+        if not p.exists():
+            return REFERENCE
+    else:
+        p = Path(path)
     doc, _text = read_toml(p, "the arms calibration", CalibrationError)
     return parse_calibration(doc, source=str(p))

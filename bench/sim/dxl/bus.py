@@ -335,7 +335,8 @@ def start_dxl_bus(
 
     :param link_path: also make this path a symlink to the pty (removed on close), so any
         Dynamixel tool can open it.
-    :param calibration: how the servos are mounted on the arms (default ``calibrations/arms.toml``).
+    :param calibration: how the servos are mounted on the arms (default the project folder's
+        ``calibrations/arms.toml``, else the reference mounting: :func:`load_calibration`).
     :param initial_theta_rad: arm angles at power-on (default 45 deg each, the X configuration).
     :param seed: seed of the fault-injection random numbers.
     :param boot_time_s: how long a servo stays silent after a reboot.

@@ -2,7 +2,8 @@
 
 :func:`calibrate_stand` runs a sweep on any stand backend with every sample, command and plateau
 recorded to ``OUT_DIR/stand_sweep.mcap``; :func:`calibrate_csv` fits an existing stand log. Both
-write ``plateaus.csv`` and ``calibration.png`` to the output folder and a record to the store.
+write ``plateaus.csv`` and ``calibration.png`` to the output folder and a record to the store
+(``store=FOLDER``, else the store in effect: :func:`bench.trials.calibration.store.calibration_dir`).
 A run that stopped early (trip, lost link) keeps its recording and plateaus but makes no record.
 Every fit goes through the quality gates (:mod:`bench.trials.calibration.quality`): one that
 fails any is stored as a rejected record, never made current, and ``rejected_because`` says why.
@@ -115,9 +116,9 @@ def _now() -> str:
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds").replace("+00:00", "Z")
 
 
-def prepare_output(out_dir: str | Path) -> Path:
+def prepare_output(out_dir: str | Path, store: Path | None = None) -> Path:
     """The output folder, created, once the store is checked writable: before any work is written."""
-    check_store()
+    check_store(store)
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise CalibrationError(f"-o {out}: exists and is not a folder", field="out")
@@ -159,11 +160,16 @@ def _with_verdict(record: CalibrationRecord, outcome: CalibrationOutcome) -> Cal
 
 
 def _finish(
-    outcome: CalibrationOutcome, fit: PowerLawFit, record: CalibrationRecord, activate: bool, title: str
+    outcome: CalibrationOutcome,
+    fit: PowerLawFit,
+    record: CalibrationRecord,
+    activate: bool,
+    title: str,
+    store: Path | None,
 ) -> CalibrationOutcome:
     outcome.fit = fit
     outcome.record = record = _with_verdict(record, outcome)
-    outcome.record_path = save_record(record, activate=activate and not outcome.rejected)
+    outcome.record_path = save_record(record, activate=activate and not outcome.rejected, directory=store)
     try:  # matplotlib is the optional [plots] extra: a calibration is complete without its figure
         from bench.trials.calibration.plot import plot_calibration
     except ImportError:
@@ -185,9 +191,11 @@ def calibrate_stand(
     activate: bool = False,
     progress: ProgressFn | None = None,
     drop_outliers: bool = False,
+    store: Path | None = None,
 ) -> CalibrationOutcome:
-    """Run ``spec`` on ``stand`` recording to ``out_dir``; fit, judge and store when it completes."""
-    out = prepare_output(out_dir)
+    """Run ``spec`` on ``stand`` recording to ``out_dir``; fit, judge and store (in ``store``, default
+    the store in effect) when it completes."""
+    out = prepare_output(out_dir, store)
     # the calibration in use before this sweep, and the vehicle it is for
     metadata, attachments = standard_metadata(vehicle_toml_text(), calibration_metadata(), spec=spec.as_dict())
     if spec.source_text:
@@ -230,7 +238,7 @@ def calibrate_stand(
         points={"thrust_n": list(fit.thrust_n), "power_w": list(fit.power_w), "residuals_w": list(fit.residuals_w)},
         spec=spec.as_dict(),
     )
-    return _finish(outcome, fit, record, activate, f"{stand.info.stand_id}: sweep {spec.name}")
+    return _finish(outcome, fit, record, activate, f"{stand.info.stand_id}: sweep {spec.name}", store)
 
 
 def calibrate_csv(
@@ -241,12 +249,14 @@ def calibrate_csv(
     settle_s: float = 1.0,
     activate: bool = False,
     drop_outliers: bool = False,
+    store: Path | None = None,
 ) -> CalibrationOutcome:
-    """Fit an RCbenchmark / Tyto CSV log, judge the fit and store the record."""
+    """Fit an RCbenchmark / Tyto CSV log, judge the fit and store the record (in ``store``, default the
+    store in effect)."""
     imported = import_stand_csv(csv_path, settle_s=settle_s)
     outcome = CalibrationOutcome(imported.plateaus, Path(out_dir), csv=imported)
     fit = _judged_fit(imported.plateaus, min_thrust_n, drop_outliers, outcome)  # before anything is written
-    outcome.out_dir = prepare_output(out_dir)
+    outcome.out_dir = prepare_output(out_dir, store)
     outcome.plateaus_csv = write_plateaus_csv(imported.plateaus, outcome.out_dir / "plateaus.csv")
     record = CalibrationRecord(
         name=record_name(f"csv#{imported.path.stem}"),
@@ -265,4 +275,4 @@ def calibrate_csv(
         points={"thrust_n": list(fit.thrust_n), "power_w": list(fit.power_w), "residuals_w": list(fit.residuals_w)},
         spec={"min_thrust_n": min_thrust_n, "settle_s": settle_s},
     )
-    return _finish(outcome, fit, record, activate, f"{imported.path.name} ({imported.kind})")
+    return _finish(outcome, fit, record, activate, f"{imported.path.name} ({imported.kind})", store)

@@ -8,9 +8,11 @@
         current.toml                     record = "paper-eq23.toml"
 
 The folder is ``$BENCH_CALIBRATION_DIR`` when set (tests point it at a temporary folder), else
-``calibrations/rotor`` in the repository. :func:`active_gamma` is the gamma of the record
-``current.toml`` names (None without one); :func:`load_vehicle_calibrated` is
-:func:`bench.vehicles.load_vehicle` with that gamma, so the model uses the calibrated rotor.
+``calibrations/rotor`` in the project folder (:mod:`bench.project`: ``bench --project``,
+``$BENCH_PROJECT`` or the current directory). :func:`active_gamma` is the gamma of the record
+``current.toml`` names (None without one, or without a store: the vehicle spec's own gamma, the
+paper's eq (23), then holds); :func:`load_vehicle_calibrated` is :func:`bench.vehicles.load_vehicle`
+with that gamma, so the model uses the calibrated rotor.
 """
 
 from __future__ import annotations
@@ -29,12 +31,12 @@ from bench.checks import check_number, short
 from bench.errors import CalibrationError, UserError
 from bench.files import write_text_atomic
 from bench.model.vehicle import VehicleSpec
+from bench.project import CALIBRATION_DIR_ENV as CALIBRATION_DIR_ENV
+from bench.project import rotor_store
 from bench.tomlspec import read_toml
 from bench.trials.calibration.quality import plausible_gamma_range
 from bench.vehicles import load_vehicle
 
-CALIBRATION_DIR_ENV = "BENCH_CALIBRATION_DIR"
-REPO_CALIBRATION_DIR = Path(__file__).resolve().parents[3] / "calibrations" / "rotor"
 CURRENT = "current.toml"
 
 
@@ -71,13 +73,14 @@ class CalibrationRecord:
 
 
 def calibration_dir() -> Path:
-    """The store's folder: ``$BENCH_CALIBRATION_DIR`` or the repository's ``calibrations/rotor``."""
-    env = os.environ.get(CALIBRATION_DIR_ENV)
-    return Path(env) if env else REPO_CALIBRATION_DIR
+    """The store's folder: ``$BENCH_CALIBRATION_DIR``, else the project folder's ``calibrations/rotor``."""
+    return rotor_store()[0]
 
 
-def _where(folder: Path) -> str:
-    return f"{folder} (${CALIBRATION_DIR_ENV})" if os.environ.get(CALIBRATION_DIR_ENV) else str(folder)
+def where(folder: Path) -> str:
+    """``folder`` for a message, with how it was found when it is the store in effect."""
+    store, found_by = rotor_store()
+    return f"{folder} ({found_by})" if folder == store else str(folder)
 
 
 def check_store(directory: Path | None = None) -> Path:
@@ -88,11 +91,11 @@ def check_store(directory: Path | None = None) -> Path:
     """
     folder = directory or calibration_dir()
     if folder.exists() and not folder.is_dir():
-        raise CalibrationError(f"calibration store {_where(folder)} is not a folder", field="store")
+        raise CalibrationError(f"calibration store {where(folder)} is not a folder", field="store")
     existing = next(p for p in (folder, *folder.absolute().parents) if p.exists())
     if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
         what = "is not writable" if existing == folder else f"cannot be made: {existing} is not a writable folder"
-        raise CalibrationError(f"calibration store {_where(folder)} {what}", field="store")
+        raise CalibrationError(f"calibration store {where(folder)} {what}", field="store")
     return folder
 
 
@@ -103,7 +106,7 @@ def writable_store(directory: Path | None = None) -> Path:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise CalibrationError(
-            f"calibration store {_where(folder)}: cannot create it ({exc.strerror or exc})", field="store"
+            f"calibration store {where(folder)}: cannot create it ({exc.strerror or exc})", field="store"
         ) from None
     return folder
 
@@ -223,7 +226,7 @@ def scan_store(
     """The readable records, oldest first, and the damaged ones with why, by name."""
     folder = directory or calibration_dir()
     if folder.exists() and not folder.is_dir():
-        raise CalibrationError(f"calibration store {_where(folder)} is not a folder", field="store")
+        raise CalibrationError(f"calibration store {where(folder)} is not a folder", field="store")
     if not folder.is_dir():
         return [], []
     good, damaged = [], []
@@ -240,6 +243,10 @@ def scan_store(
 def set_current(name: str, *, directory: Path | None = None) -> Path:
     """Make the record ``name`` (file name, with or without ``.toml``) the one in use."""
     folder = check_store(directory)  # the record must be in it already: nothing to create
+    if not folder.is_dir():
+        raise CalibrationError(
+            f"no calibration store at {where(folder)}: `bench calibrate` writes the first record there", field="store"
+        )
     file = name if name.endswith(".toml") else f"{name}.toml"
     path = folder / Path(file).name
     _usable(path, load_record(path))  # must exist, be valid and accepted
@@ -262,7 +269,7 @@ def current_record(directory: Path | None = None) -> tuple[Path, CalibrationReco
     folder = directory or calibration_dir()
     pointer = folder / CURRENT
     if folder.exists() and not folder.is_dir():
-        raise CalibrationError(f"calibration store {_where(folder)} is not a folder", field="store")
+        raise CalibrationError(f"calibration store {where(folder)} is not a folder", field="store")
     if not pointer.exists():
         return None
     doc, _text = read_toml(pointer, "the calibration pointer", CalibrationError)
