@@ -23,6 +23,7 @@ REAL_TIME_FLIGHTS = (
     "tests/sim/mavlink/test_mavsdk_flight.py",
     "tests/devices/vehicle/",
     "tests/service/",
+    "tests/test_wheel.py",
 )
 
 
