@@ -32,7 +32,7 @@ import rerun.chunk
 
 from bench.companion.decision import Companion
 from bench.companion.lockstep import LockstepCompanion
-from bench.dashboards.replay import build_replay, save_rrd
+from bench.dashboards.convert import build_replay, save_rrd
 from bench.sim.lockstep import run_lockstep
 from bench.sim.vehicle.vehicle import SimVehicle
 from bench.telemetry import messages as m

@@ -33,7 +33,7 @@ def companion(
     """Estimate mass and CoG in hover, choose the morphology, move the arms, update the flight controller."""
     import math
 
-    from bench.companion.run import companion_recorder, open_companion
+    from bench.companion.open import companion_recorder, open_companion
 
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise UserError(f"--duration must be a positive number of seconds, got {duration:g}", field="duration")

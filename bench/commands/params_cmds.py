@@ -67,7 +67,7 @@ def params_pull(
 
 def _reference(file: Path | None) -> tuple[Path, list[ParamEntry]]:
     from bench.devices.vehicle.params_file import read_params
-    from bench.sim.mavlink.params import FIRMWARE_PARAMS
+    from bench.sim.mavlink.param_table import FIRMWARE_PARAMS
 
     path = file or FIRMWARE_PARAMS
     return path, read_params(path)
@@ -148,7 +148,7 @@ def params_generate(
     from bench.devices.vehicle.params_file import diff_params, read_params, write_params
     from bench.shipped import IN_CHECKOUT
     from bench.sim.mavlink.airframe_file import FILE_COMMENT, generated_entries
-    from bench.sim.mavlink.params import FIRMWARE_PARAMS
+    from bench.sim.mavlink.param_table import FIRMWARE_PARAMS
 
     if output is None and not check and not IN_CHECKOUT:
         raise ParamError(

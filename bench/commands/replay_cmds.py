@@ -1,4 +1,4 @@
-"""CLI command of the dashboards area: ``bench replay`` (parse, call :mod:`bench.dashboards.replay`, present).
+"""CLI command of the dashboards area: ``bench replay`` (parse, call :mod:`bench.dashboards.convert`, present).
 
 The dashboards are imported inside the command: Rerun's SDK takes ~1.4 s to import, which every
 other ``bench`` command would otherwise pay at start-up.
@@ -49,7 +49,7 @@ def replay(
     two recordings side by side on one timeline."""
     if save is not None and web:
         raise UserError("--save writes a file without a viewer and --web serves one: give one of them", field="save")
-    from bench.dashboards.replay import build_replay, save_rrd, serve_web, show_native
+    from bench.dashboards.convert import build_replay, save_rrd, serve_web, show_native
 
     started = time.perf_counter()
     result = build_replay(recordings, dashboard=blueprint, align=align)

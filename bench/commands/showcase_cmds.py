@@ -37,7 +37,7 @@ def showcase(
 def _rerun_files(s: dict[str, Any]) -> list[str]:
     """Each recording as a Rerun file with the bench's dashboards (``bench replay REC --save``), and the
     morphing and fixed hovers side by side."""
-    from bench.dashboards.replay import build_replay, save_rrd
+    from bench.dashboards.convert import build_replay, save_rrd
 
     out = Path(s["out"])
     recordings = [Path(s[k]["recording"]) for k in ("hover_morphing", "hover_fixed", "grasp")]

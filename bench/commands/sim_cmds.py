@@ -172,7 +172,7 @@ def _recorder(path: Path | None, params_file: Path | None) -> Iterator[FrameReco
     if path is None:
         yield None
         return
-    from bench.sim.mavlink.params import FIRMWARE_PARAMS
+    from bench.sim.mavlink.param_table import FIRMWARE_PARAMS
     from bench.telemetry.recorder import Recorder
 
     source = params_file or FIRMWARE_PARAMS

@@ -32,7 +32,7 @@ from bench.trials.calibration.store import calibration_dir, current_record, scan
 from bench.vehicles import load_vehicle
 
 if TYPE_CHECKING:  # the fit pulls in scipy and matplotlib: import it only when calibrating
-    from bench.trials.calibration.run import CalibrationOutcome
+    from bench.trials.calibration.calibrate import CalibrationOutcome
 
 DEFAULT_SPEC = shipped.SWEEPS / "default.toml"
 DEFAULT_CONNECT = "sim://?time_scale=20"
@@ -153,7 +153,7 @@ def calibrate(
     outliers) to be stored as usable; one that fails is stored as rejected, never made current,
     and the command exits with status 2 saying why.
     """
-    from bench.trials.calibration.run import calibrate_csv, calibrate_stand, prepare_output
+    from bench.trials.calibration.calibrate import calibrate_csv, calibrate_stand, prepare_output
 
     if min_thrust_n is not None:
         check_number("--min-thrust", min_thrust_n, ge=0, le=LIMIT_RANGES["thrust_n_max"][1], unit="N")

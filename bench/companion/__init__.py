@@ -6,7 +6,7 @@
   (the decision object: samples in, actions out, no I/O);
 * :mod:`~bench.companion.shell` (the loop over the flight controller's link,
   :class:`~bench.devices.vehicle.companion_link.CompanionLink`, and the Dynamixel driver, with the
-  records), :mod:`~bench.companion.run` (open the devices and run, as ``bench companion`` does);
+  records), :mod:`~bench.companion.open` (open the devices and run, as ``bench companion`` does);
 * :mod:`~bench.companion.lockstep` (the decision object inside the lockstep simulation).
 
 See ``docs/companion.md``.

@@ -13,7 +13,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from bench.companion.decision import Companion, Step
-from bench.companion.records import LOG_TOPIC, log_message, step_messages
+from bench.companion.messages import LOG_TOPIC, log_message, step_messages
 from bench.companion.samples import ArmsSample
 from bench.devices.vehicle.flight_sample import FlightSample, thrust_from_outputs
 from bench.telemetry.recorder import Recorder

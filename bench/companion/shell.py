@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from google.protobuf.message import Message
 
 from bench.companion.decision import Companion, Step
-from bench.companion.records import (
+from bench.companion.messages import (
     INFO,
     LOG_TOPIC,
     PARAMS_TOPIC,

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from bench.dashboards.run import Run
+from bench.dashboards.run_loader import Run
 from bench.errors import UserError
 from bench.telemetry import messages as m
 

@@ -29,7 +29,7 @@ from bench.dashboards import layout as L
 from bench.dashboards import style
 from bench.dashboards.columns import Columns, Conversion, Static, Times
 from bench.dashboards.events import ROUTINE_COMMANDS, command_event_name
-from bench.dashboards.run import Run
+from bench.dashboards.run_loader import Run
 from bench.dashboards.style import RunStyle
 from bench.model.geometry import X_CONFIG_RAD, pivot_positions_body_m, rotor_positions_body_m
 from bench.model.rotor import power_w

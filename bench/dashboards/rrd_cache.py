@@ -24,7 +24,7 @@ def has_rrd(recording: Path) -> bool:
 
 def ensure_rrd(recording: Path) -> Path:
     """The ``.rrd`` of ``recording``, converted now if it is missing or older than the recording."""
-    from bench.dashboards.replay import build_replay, save_rrd  # Rerun loads only when a conversion is due
+    from bench.dashboards.convert import build_replay, save_rrd  # Rerun loads only when a conversion is due
 
     rrd = rrd_path(recording)
     if rrd.is_file() and rrd.stat().st_mtime >= recording.stat().st_mtime:

@@ -23,7 +23,7 @@ import rerun as rr
 from bench.dashboards import layout as L
 from bench.dashboards import style
 from bench.dashboards.columns import Columns, Conversion, Static
-from bench.dashboards.run import Run
+from bench.dashboards.run_loader import Run
 from bench.dashboards.style import RunStyle
 from bench.errors import CalibrationError
 from bench.telemetry import messages as m

@@ -152,7 +152,7 @@ def calibration_work(req: CalibrationRequest, devices: Devices, store: JobStore)
         )
 
     def work(ctx: JobContext) -> tuple[str, dict[str, Any]]:
-        from bench.trials.calibration.run import calibrate_stand
+        from bench.trials.calibration.calibrate import calibrate_stand
 
         out = job_outputs(devices.config, ctx.job_id)
         with open_stand(url, limits=spec.limits, slew_us_per_s=spec.slew_us_per_s, watchdog_s=spec.watchdog_s) as stand:

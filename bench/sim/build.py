@@ -31,7 +31,7 @@ from bench.checks import MAX_SEED, check_int, check_number
 from bench.errors import UserError
 from bench.model.vehicle import Payload
 from bench.sim.mavlink.endpoint import EndpointAddress, UdpEndpoint
-from bench.sim.mavlink.params import FIRMWARE_PARAMS, ParamTable
+from bench.sim.mavlink.param_table import FIRMWARE_PARAMS, ParamTable
 from bench.sim.mavlink.server import FrameRecorder, MavlinkServer
 from bench.sim.sitl import MAX_SPEED, MIN_SPEED, SimDevice, Sitl
 
@@ -168,7 +168,7 @@ def build_sim(spec: SimSpec, *, devices: Sequence[SimDevice] = (), recorder: Fra
     ``devices`` (a Dynamixel bus, a stand, a snapshot recorder) are served beside the autopilot and
     ``recorder`` gets its MAVLink frames; both need links. Raises UserError (a bad parameter file).
     """
-    from bench.sim.vehicle.params import DEFAULT_PARAMS
+    from bench.sim.vehicle.param_defs import DEFAULT_PARAMS
     from bench.sim.vehicle.vehicle import SimVehicle
 
     if (devices or recorder is not None) and not spec.links:

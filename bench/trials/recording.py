@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from bench.sim.lockstep import SnapshotRecorder
-from bench.sim.mavlink.params import FIRMWARE_PARAMS
+from bench.sim.mavlink.param_table import FIRMWARE_PARAMS
 from bench.telemetry.metadata import standard_metadata
 from bench.telemetry.recorder import Recorder
 from bench.trials.calibration.store import calibration_metadata

@@ -18,7 +18,7 @@ from typing import Any
 
 from bench import shipped
 from bench.connect import open_stand
-from bench.trials.calibration.run import calibrate_stand
+from bench.trials.calibration.calibrate import calibrate_stand
 from bench.trials.calibration.spec import load_sweep_spec
 from bench.trials.spec import load_trial_spec
 from bench.trials.trial import run_trial

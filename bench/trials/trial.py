@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from bench.companion.decision import Companion
-from bench.companion.run import open_companion
+from bench.companion.open import open_companion
 from bench.companion.shell import CompanionShell
 from bench.connect import open_vehicle, sim_link
 from bench.devices.uri import free_udp_port

@@ -22,7 +22,7 @@ from mcap_protobuf.decoder import DecoderFactory
 
 from bench.dashboards import blueprints
 from bench.dashboards import layout as L
-from bench.dashboards.replay import build_replay, save_rrd
+from bench.dashboards.convert import build_replay, save_rrd
 from bench.telemetry import messages as m
 from bench.telemetry.recorder import Recorder
 from bench.telemetry.recover import recover

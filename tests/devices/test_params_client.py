@@ -12,7 +12,7 @@ from bench.devices.vehicle.param_client import ParamClient
 from bench.devices.vehicle.params_file import ParamEntry, read_params
 from bench.errors import BadConnectionString, DeviceTimeout
 from bench.sim.build import build_sim, sim_spec
-from bench.sim.mavlink.params import FIRMWARE_PARAMS
+from bench.sim.mavlink.param_table import FIRMWARE_PARAMS
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ from websockets.sync.client import connect as ws_connect
 
 from tests.service.conftest import SHORT_HOVER, TOKEN, Service
 
-#: the simulated stand's gamma (bench.sim.stand.params: 8.9 W/N^1.5): what the fit must find
+#: the simulated stand's gamma (bench.sim.stand.constants: 8.9 W/N^1.5): what the fit must find
 SIM_GAMMA = 8.9
 
 pytestmark = pytest.mark.slow

@@ -12,7 +12,7 @@ from starlette.websockets import WebSocketDisconnect
 from bench.devices.vehicle.params_file import read_params
 from bench.service.api import create_app
 from bench.service.config import ServiceConfig
-from bench.sim.mavlink.params import FIRMWARE_PARAMS
+from bench.sim.mavlink.param_table import FIRMWARE_PARAMS
 from tests.service.conftest import TOKEN, Service
 
 pytestmark = pytest.mark.slow

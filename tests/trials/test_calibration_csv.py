@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from bench.errors import CalibrationError
+from bench.trials.calibration.calibrate import calibrate_csv
 from bench.trials.calibration.csv_import import import_stand_csv
-from bench.trials.calibration.run import calibrate_csv
 
 DATA = Path(__file__).parent / "stand_csv"
 

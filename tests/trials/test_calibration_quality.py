@@ -20,10 +20,10 @@ from typer.testing import CliRunner
 from bench.commands import stand_cmds
 from bench.errors import CalibrationError
 from bench.trials.calibration import store
+from bench.trials.calibration.calibrate import calibrate_csv
 from bench.trials.calibration.csv_import import import_stand_csv
 from bench.trials.calibration.fit import fit_power_law
 from bench.trials.calibration.quality import QualityGates, find_outliers, judge, plausible_gamma_range
-from bench.trials.calibration.run import calibrate_csv
 
 HERE = Path(__file__).parent / "stand_csv"
 REPO_STORE = Path(__file__).resolve().parents[2] / "calibrations" / "rotor"

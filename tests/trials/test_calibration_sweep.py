@@ -16,7 +16,7 @@ from bench.devices.stand.replay import ReplayStand
 from bench.errors import LinkLost, ReplayDivergence, SafetyTrip
 from bench.sim.stand.faults import SimFault
 from bench.telemetry.reader import open_recording
-from bench.trials.calibration.run import CalibrationOutcome, calibrate_stand
+from bench.trials.calibration.calibrate import CalibrationOutcome, calibrate_stand
 from bench.trials.calibration.spec import SweepSpec, load_sweep_spec, parse_sweep_spec
 
 REPO = Path(__file__).resolve().parents[2]

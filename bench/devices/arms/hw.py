@@ -57,7 +57,7 @@ from bench.devices.arms.base import (
     clamp_goals,
 )
 from bench.devices.arms.calibration import ArmsCalibration, ArmServoCal, load_calibration
-from bench.devices.arms.records import command_message, servos_message, state_message
+from bench.devices.arms.messages import command_message, servos_message, state_message
 from bench.errors import DeviceError, DeviceTimeout, ServoFault, ServoHardwareError, ServoSilent
 from bench.model.vehicle import VehicleSpec
 from bench.telemetry.recorder import Recorder

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 from bench.devices.arms.base import ArmsState, CommCounters, MoveResult, ServoReading, clamp_goals
 from bench.devices.arms.calibration import ArmsCalibration, load_calibration
-from bench.devices.arms.records import command_message
+from bench.devices.arms.messages import command_message
 from bench.devices.arms.xm430 import hardware_error_text
 from bench.errors import DeviceError, DeviceTimeout, ServoFault, ServoHardwareError, ServoSilent
 from bench.model.vehicle import VehicleSpec

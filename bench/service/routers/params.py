@@ -1,5 +1,5 @@
 """The vehicle's firmware parameters (``/api/params``) against ``firmware_params/morphing_quad.params``:
-diff, push, pull, through :mod:`bench.service.params` (the functions ``bench params`` uses).
+diff, push, pull, through :mod:`bench.service.firmware_params` (the functions ``bench params`` uses).
 Each is refused (409) while a job flies the vehicle."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ from typing import Any
 
 from fastapi import APIRouter, Depends
 
-from bench.service import params
+from bench.service import firmware_params
 from bench.service.auth import Operator, Reader
 from bench.service.dependencies import DevicesDep, vehicle_free
 from bench.service.models import ParamDiffOut, ParamPullOut, ParamPushOut
@@ -23,7 +23,7 @@ VehicleFree = Depends(vehicle_free)
 )
 def params_diff(devices: DevicesDep) -> dict[str, Any]:
     """The vehicle's parameters against ``firmware_params/morphing_quad.params``."""
-    return params.diff(devices)
+    return firmware_params.diff(devices)
 
 
 @router.post(
@@ -31,7 +31,7 @@ def params_diff(devices: DevicesDep) -> dict[str, Any]:
 )
 def params_push(devices: DevicesDep) -> dict[str, Any]:
     """Set ``firmware_params/morphing_quad.params`` on the vehicle, each confirmed by its echo."""
-    return params.push(devices)
+    return firmware_params.push(devices)
 
 
 @router.post(
@@ -39,4 +39,4 @@ def params_push(devices: DevicesDep) -> dict[str, Any]:
 )
 def params_pull(devices: DevicesDep) -> dict[str, Any]:
     """Read every parameter of the vehicle into ``DATA/params/pulled-TIME.params``."""
-    return params.pull(devices)
+    return firmware_params.pull(devices)

@@ -30,7 +30,7 @@ from bench.devices.vehicle.mavlink_dialect import mavlink as M
 from bench.devices.vehicle.params_file import ParamEntry
 from bench.sim.mavlink.commands import Command, CommandHandler, CommandOutcome
 from bench.sim.mavlink.endpoint import UdpEndpoint
-from bench.sim.mavlink.params import ParamTable
+from bench.sim.mavlink.param_table import ParamTable
 from bench.sim.mavlink.telemetry import StreamSchedule, TelemetryPacker
 from bench.telemetry.messages import MavlinkFrame
 

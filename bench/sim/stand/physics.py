@@ -6,7 +6,7 @@ electrical power is ``gamma * f^1.5 + idle_w`` (eq 3 plus the ESC's idle draw); 
 ``V = V0 - R I``, with ``V I = P``; torque = ``(kappa/mu) f``; rpm from ``f = mu w^2`` (eq 2); the
 motor heats with ``I^2``. The load cell has an untared zero offset, a slow linear thermal drift,
 creep toward a fraction of the load, and noise growing with thrust. The constants are
-:class:`~bench.sim.stand.params.StandSimParams`; the physical faults (noise bursts, a stuck
+:class:`~bench.sim.stand.constants.StandSimParams`; the physical faults (noise bursts, a stuck
 reading, over-current) act here.
 """
 
@@ -16,8 +16,8 @@ import math
 import random
 from dataclasses import dataclass, field
 
+from bench.sim.stand.constants import StandSimParams
 from bench.sim.stand.faults import FaultState, SimFault
-from bench.sim.stand.params import StandSimParams
 
 
 @dataclass

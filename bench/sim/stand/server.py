@@ -29,9 +29,9 @@ from pathlib import Path
 from bench.devices.stand import protocol as p
 from bench.devices.stand.base import Sample
 from bench.sim.pty_link import PtyLink
+from bench.sim.stand.constants import StandSimParams
 from bench.sim.stand.faults import SimFault
 from bench.sim.stand.firmware import Firmware
-from bench.sim.stand.params import StandSimParams
 from bench.sim.stand.physics import StandPhysics
 
 #: the sim's transmit buffer: sample lines beyond it are dropped (a UART TX overflow)

@@ -54,7 +54,7 @@ from bench.sim.vehicle.flight_controller import (
 )
 from bench.sim.vehicle.land_detector import LandDetector
 from bench.sim.vehicle.noise import NoiseSpec, SensorNoise
-from bench.sim.vehicle.params import ParamStore
+from bench.sim.vehicle.param_defs import ParamStore
 from bench.sim.vehicle.payload import Gripper, check_payload
 from bench.sim.vehicle.servos import ArmServos, ArmSource
 from bench.sim.vehicle.setpoints import position_target
@@ -78,7 +78,7 @@ class SimVehicle:
 
     :param spec: the vehicle (default: the paper's, ``bench/vehicles/paper.toml``)
     :param params: firmware parameter values over
-        :data:`bench.sim.vehicle.params.DEFAULT_PARAMS` (unknown names or bad values raise
+        :data:`bench.sim.vehicle.param_defs.DEFAULT_PARAMS` (unknown names or bad values raise
         :class:`bench.errors.ParamError`)
     :param vehicle: ``morphing``, or ``fixed`` (a conventional quadrotor: arms stay at 45 deg)
     :param controller: ``adaptive`` / ``conventional``, or None to follow ``MQ_CTRL_MODE``

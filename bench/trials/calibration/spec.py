@@ -247,7 +247,7 @@ def load_sweep_spec(path: str | Path) -> SweepSpec:
         raise SpecError(f"{p.name}: {exc}", field=exc.field) from None
 
 
-#: the attachment of a sweep recording that holds the spec it ran (bench.trials.calibration.run)
+#: the attachment of a sweep recording that holds the spec it ran (bench.trials.calibration.calibrate)
 SPEC_ATTACHMENT = "sweep.toml"
 
 

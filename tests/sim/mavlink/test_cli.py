@@ -14,7 +14,7 @@ import pytest
 from bench.devices.uri import free_udp_port
 from bench.devices.vehicle import param_codec
 from bench.devices.vehicle.params_file import ParamEntry, read_params, write_params
-from bench.sim.mavlink.params import FIRMWARE_PARAMS
+from bench.sim.mavlink.param_table import FIRMWARE_PARAMS
 
 BENCH = [sys.executable, "-m", "bench.cli"]
 

@@ -25,7 +25,7 @@ from bench.devices.uri import free_udp_port
 from bench.devices.vehicle.hw import VehicleLink
 from bench.devices.vehicle.params_file import read_params
 from bench.errors import FlightLimitExceeded
-from bench.sim.mavlink.params import FIRMWARE_PARAMS
+from bench.sim.mavlink.param_table import FIRMWARE_PARAMS
 
 TARGET_NED_M = (1.0, 0.0, -2.0)
 

@@ -12,8 +12,8 @@ from bench.errors import ParamError
 from bench.model.geometry import X_CONFIG_RAD, rotor_positions_body_m
 from bench.model.mass import mass_properties
 from bench.sim.mavlink.airframe_file import generated_entries, served_only_params
-from bench.sim.mavlink.params import FIRMWARE_PARAMS, ParamTable
-from bench.sim.vehicle.params import DEFAULT_PARAMS, INT_PARAMS
+from bench.sim.mavlink.param_table import FIRMWARE_PARAMS, ParamTable
+from bench.sim.vehicle.param_defs import DEFAULT_PARAMS, INT_PARAMS
 from bench.vehicles import load_vehicle
 
 ENTRIES = {e.name: e for e in read_params(FIRMWARE_PARAMS)}

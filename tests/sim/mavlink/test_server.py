@@ -16,9 +16,9 @@ import pytest
 from bench.devices.vehicle import param_codec
 from bench.devices.vehicle.mavlink_dialect import mavlink as M
 from bench.sim.mavlink.endpoint import EndpointAddress, UdpEndpoint
-from bench.sim.mavlink.params import ParamTable
+from bench.sim.mavlink.param_table import ParamTable
 from bench.sim.mavlink.server import MavlinkServer
-from bench.sim.vehicle.params import DEFAULT_PARAMS
+from bench.sim.vehicle.param_defs import DEFAULT_PARAMS
 from bench.sim.vehicle.vehicle import SimVehicle
 from bench.telemetry.reader import open_recording
 from bench.telemetry.recorder import Recorder

@@ -11,8 +11,8 @@ import pytest
 import serial
 
 from bench.devices.stand import protocol as p
+from bench.sim.stand.constants import StandSimParams
 from bench.sim.stand.faults import SimFault
-from bench.sim.stand.params import StandSimParams
 from bench.sim.stand.physics import StandPhysics
 from bench.sim.stand.server import start_sim_stand
 

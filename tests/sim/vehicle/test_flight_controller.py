@@ -34,7 +34,7 @@ from bench.model.mass import mass_properties
 from bench.model.metrics import allocation_for
 from bench.model.vehicle import Payload
 from bench.sim.vehicle.flight_controller import adaptive_model, conventional_model
-from bench.sim.vehicle.params import DEFAULT_PARAMS, INT_PARAMS
+from bench.sim.vehicle.param_defs import DEFAULT_PARAMS, INT_PARAMS
 from bench.sim.vehicle.vehicle import SimVehicle
 from bench.vehicles import load_vehicle
 

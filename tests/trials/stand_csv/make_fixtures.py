@@ -15,7 +15,7 @@ import csv
 import io
 from pathlib import Path
 
-from bench.sim.stand.params import StandSimParams
+from bench.sim.stand.constants import StandSimParams
 from bench.sim.stand.physics import StandPhysics
 
 HERE = Path(__file__).parent

@@ -34,7 +34,7 @@ from bench.dashboards.columns import Conversion, Static, log_rows, moved_under, 
 from bench.dashboards.events import alignment_stamp_ns
 from bench.dashboards.flight import TOPICS as FLIGHT_TOPICS
 from bench.dashboards.flight import convert_flight
-from bench.dashboards.run import Run, load_run
+from bench.dashboards.run_loader import Run, load_run
 from bench.dashboards.stand import TOPICS as STAND_TOPICS
 from bench.dashboards.stand import convert_stand
 from bench.dashboards.style import RunStyle

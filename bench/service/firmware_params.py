@@ -17,7 +17,7 @@ from bench.devices.vehicle.param_client import ParamClient
 from bench.devices.vehicle.params_file import DiffKind, diff_params, read_params, write_params
 from bench.errors import ParamError
 from bench.service.devices import Devices
-from bench.sim.mavlink.params import FIRMWARE_PARAMS
+from bench.sim.mavlink.param_table import FIRMWARE_PARAMS
 
 TIMEOUT_S = 10.0
 
