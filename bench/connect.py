@@ -40,6 +40,7 @@ from bench.devices.vehicle.base import FlightLimits, Vehicle
 from bench.devices.vehicle.hw import VehicleLink
 from bench.errors import BadConnectionString, UserError
 from bench.model.vehicle import VehicleSpec
+from bench.sim.build import OPTIONS as SIM_OPTIONS
 from bench.sim.build import SimSpec, build_sim, sim_spec
 from bench.sim.dxl.bus import DxlBusSim, start_dxl_bus
 from bench.sim.mavlink.server import FrameRecorder
@@ -62,18 +63,8 @@ STAND_SIM_OPTIONS = (
     "fault_channel",
 )
 ARMS_SIM_OPTIONS = (*arms_open.BUS_OPTIONS, "seed", "drop", "corrupt", "garbage", "link")
-VEHICLE_SIM_OPTIONS = (
-    "seed",
-    "speed",
-    "vehicle",
-    "controller",
-    "firmware",
-    "payload_mass",
-    "payload_at",
-    "pickup_mass",
-    "pickup_at",
-    "noise",
-)
+#: the simulated bench's options (bench.sim.build), but its parameter file and links: the rig's own
+VEHICLE_SIM_OPTIONS = tuple(o for o in SIM_OPTIONS if o not in ("params", "links"))
 
 
 # --- the stand ----------------------------------------------------------------------------------

@@ -15,7 +15,7 @@ from typing import Annotated, Any
 
 from fastapi import Depends
 from fastapi import Path as PathParam
-from starlette.requests import HTTPConnection
+from fastapi.requests import HTTPConnection
 
 from bench.service.config import ServiceConfig
 from bench.service.devices import Devices

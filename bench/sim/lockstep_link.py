@@ -28,13 +28,13 @@ from __future__ import annotations
 import asyncio
 import math
 import time
-from collections.abc import AsyncIterator, Callable, Sequence
-from contextlib import AbstractAsyncContextManager, asynccontextmanager
+from collections.abc import Callable, Sequence
+from contextlib import AbstractAsyncContextManager, nullcontext
 from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
 from bench.devices.vehicle.base import FlightLimits, PositionSample, guard_flight
-from bench.devices.vehicle.recording import COMMAND_TOPIC, command_message, gripper_args, outcome, position_args
+from bench.devices.vehicle.recording import gripper_args, position_args, recorded_command
 from bench.errors import DeviceTimeout, VehicleCommandFailed
 from bench.sim.lockstep import SnapshotRecorder
 from bench.sim.vehicle.commander import MAIN_AUTO, MAIN_OFFBOARD, SUB_LOITER, CommandResult
@@ -174,19 +174,11 @@ class LockstepVehicle:
         await self._step(round(duration_s / self.sim.dt_s))
 
     # --- Vehicle: commands -----------------------------------------------------------------------
-    @asynccontextmanager
-    async def _recorded(self, name: str, args: Sequence[float] = (), text: str = "") -> AsyncIterator[None]:
-        """Record the command sent inside the block to ``/vehicle/command`` with its outcome."""
-        t_ns = self.log_time_ns()
-        exc: BaseException | None = None
-        try:
-            yield
-        except BaseException as e:
-            exc = e
-            raise
-        finally:
-            if self.recorder is not None:
-                self.recorder.write(COMMAND_TOPIC, command_message(name, args, text, outcome(exc), t_ns), t_ns)
+    def _recorded(self, name: str, args: Sequence[float] = (), text: str = "") -> AbstractAsyncContextManager[None]:
+        """Record the command sent inside the block to ``/vehicle/command`` with its outcome (if recording)."""
+        if self.recorder is None:
+            return nullcontext()
+        return recorded_command(self.recorder.write, name, args, text, self.log_time_ns())
 
     @staticmethod
     def _accepted(what: str, reply: tuple[CommandResult, str]) -> None:

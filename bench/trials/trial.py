@@ -104,10 +104,6 @@ class TrialControl:
             self._loop = self._abort = self._shell = None
 
 
-class TrialAborted(BenchError):
-    """The trial ended early for a safety reason (the vehicle was landed)."""
-
-
 @dataclass
 class Sources:
     """What a live trial flies with: the simulator (None on a real vehicle), the companion shell (None

@@ -24,7 +24,7 @@ import asyncio
 import logging
 import time
 from collections.abc import AsyncIterator, Callable, Sequence
-from contextlib import aclosing, asynccontextmanager
+from contextlib import AbstractAsyncContextManager, aclosing, asynccontextmanager
 from typing import Any
 
 from google.protobuf.message import Message
@@ -102,6 +102,27 @@ def command_message(
     return msg
 
 
+@asynccontextmanager
+async def recorded_command(
+    write: Callable[[str, Message, int], object],
+    name: str,
+    args: Sequence[float] = (),
+    text: str = "",
+    t_ns: int | None = None,
+) -> AsyncIterator[None]:
+    """Write the command sent inside the block to ``/vehicle/command`` with its outcome, stamped
+    ``t_ns`` (default: now, when the block begins), through ``write(topic, message, log_time_ns)``."""
+    t = time.time_ns() if t_ns is None else t_ns
+    exc: BaseException | None = None
+    try:
+        yield
+    except BaseException as e:
+        exc = e
+        raise
+    finally:
+        write(COMMAND_TOPIC, command_message(name, args, text, outcome(exc), t), t)
+
+
 def position_args(pos_ned_m: Sequence[float], yaw_deg: float) -> tuple[float, float, float, float]:
     """The args of ``offboard_start`` and ``setpoint``: north, east, down (m), yaw (deg)."""
     north, east, down = (float(v) for v in pos_ned_m)
@@ -171,18 +192,9 @@ class LinkRecording:
         self._last_rotors_ns = 0
 
     # --- commands ----------------------------------------------------------------------------
-    @asynccontextmanager
-    async def command(self, name: str, args: Sequence[float] = (), text: str = "") -> AsyncIterator[None]:
+    def command(self, name: str, args: Sequence[float] = (), text: str = "") -> AbstractAsyncContextManager[None]:
         """Record the command sent inside the block, with its outcome, stamped with the time it began."""
-        t_ns = time.time_ns()
-        exc: BaseException | None = None
-        try:
-            yield
-        except BaseException as e:
-            exc = e
-            raise
-        finally:
-            self._write(COMMAND_TOPIC, command_message(name, args, text, outcome(exc), t_ns), t_ns)
+        return recorded_command(self._write, name, args, text)
 
     # --- telemetry ---------------------------------------------------------------------------
     def start(self, telemetry: TelemetryAsync) -> None:

@@ -74,8 +74,8 @@ def test_bench_sim_prints_one_ready_line_and_exits_cleanly(sig):
         (["--mavlink", "udpin://127.0.0.1:99999"], "out of range"),
         (["--mavlink", "udpin:127.0.0.1:14550"], "write udpin://127.0.0.1:14550"),
         (["--params", "no/such.params"], "cannot read"),
-        (["--payload-mass", "-1"], "payload mass"),
-        (["--pickup-at", "5", "0", "--pickup-mass", "1"], "pickup position"),
+        (["--payload-mass", "-1"], "--payload-mass: must be >= 0 kg"),
+        (["--pickup-at", "5", "0", "--pickup-mass", "1"], "--pickup-at[0]: must be <= 0.3 m"),
         (["--vehicle", "blimp"], "blimp"),
     ],
 )
