@@ -15,7 +15,8 @@ In it (a checkout is a project folder too, with the files the repository commits
   shipped in ``bench/vehicles/paper.toml``); ``bench calibrate`` creates the store.
 - ``calibrations/arms.toml``: the arm servo offsets. Without it the simulated bus and replays use
   the built-in reference mounting, and a real bus (``serial://``) is refused unless its
-  ``?calibration=FILE`` names one.
+  ``?calibration=FILE`` names one (``calibration=reference``: the reference mounting, as the
+  simulated bench's own twin uses).
 - ``recordings/stand_sweep.mcap``: what ``bench serve --backend replay`` replays without ``--recording``.
 - what commands write when not told where: ``bench-data/`` (``bench serve``), ``trial-*.mcap``
   (``bench trial``), ``out/calibration/`` (``bench calibrate``), ``sweep-*/`` (``bench sweep``),

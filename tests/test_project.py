@@ -128,6 +128,27 @@ def test_the_arms_calibration_comes_from_the_project_or_is_the_reference(tmp_pat
     assert cal.source == str(ours) and cal.arms[0].zero_ticks == 1100 and cal.arms[1:] == REFERENCE.arms[1:]
 
 
+def test_real_servos_without_their_calibration_are_refused_in_one_line(tmp_path: Path) -> None:
+    """A folder without calibrations/arms.toml: the simulated bus falls back to the reference mounting,
+    a real bus (serial://, here the simulated bus's pty reached as a real one is) is refused before
+    any packet, unless the connection string names a calibration."""
+    from bench.connect import open_arms
+    from bench.errors import CalibrationError
+    from bench.sim.dxl.bus import start_dxl_bus
+
+    with open_arms("sim://") as arms:  # the twin: the reference mounting
+        assert arms.servo_ids == REFERENCE.servo_ids
+    bus = start_dxl_bus(tmp_path / "dxl", calibration=REFERENCE)
+    try:
+        with pytest.raises(CalibrationError, match=r"no arm calibration: .*arms\.toml is missing") as err:
+            open_arms(f"serial://{bus.port_path}")
+        assert err.value.field == "calibration" and "calibration=reference" in str(err.value)
+        with open_arms(f"serial://{bus.port_path}?calibration=reference") as arms:
+            assert len(arms.poll().theta_meas_rad) == 4
+    finally:
+        bus.close()
+
+
 def _sources() -> dict[Path, str]:
     return {p: p.read_text(encoding="utf-8") for p in (CHECKOUT / "bench").rglob("*.py")}
 

@@ -48,8 +48,9 @@ from bench.vehicles import load_vehicle
 
 #: the companion's own MAVLink link when it runs here beside a real vehicle (``--arms``)
 DEFAULT_COMPANION_LINK = "udpin://0.0.0.0:14541"
-#: the Dynamixel twin's bus options in the simulated bench (packet timeout ~0.1 s, 5 retries)
-TWIN_BUS_OPTIONS = "latency_ms=50&retries=5"
+#: the Dynamixel twin's bus options in the simulated bench (packet timeout ~0.1 s, 5 retries; the
+#: twin mounts its servos by the reference calibration, whatever the project folder holds)
+TWIN_BUS_OPTIONS = "latency_ms=50&retries=5&calibration=reference"
 #: no telemetry on the flight link for this long: the link is lost
 LINK_LOST_S = 3.0
 

@@ -129,12 +129,27 @@ def parse_calibration(doc: dict[str, Any], source: str = "<dict>") -> ArmsCalibr
     return ArmsCalibration(arms=tuple(out), source=source)  # type: ignore[arg-type]
 
 
-def load_calibration(path: str | Path | None = None) -> ArmsCalibration:
-    """Load ``path``, else the project folder's ``calibrations/arms.toml``, else :data:`REFERENCE`
-    when the project folder has none; ``CalibrationError`` naming the field if a file is bad."""
+#: the ``calibration=`` value that names :data:`REFERENCE` (the simulated bus's own mounting)
+REFERENCE_NAME = "reference"
+
+
+def load_calibration(path: str | Path | None = None, *, required: bool = False) -> ArmsCalibration:
+    """Load ``path`` (``reference``: :data:`REFERENCE`), else the project folder's
+    ``calibrations/arms.toml``; where the project folder has none, :data:`REFERENCE`, or with
+    ``required`` (real servos: wrong offsets would put the travel limits in the wrong place) a
+    ``CalibrationError`` saying what to give. ``CalibrationError`` naming the field if a file is bad."""
+    if path is not None and str(path) == REFERENCE_NAME:
+        return REFERENCE
     if path is None:
-        p = project.current().arms_calibration
+        where = project.current()
+        p = where.arms_calibration
         if not p.exists():
+            if required:
+                raise CalibrationError(
+                    f"no arm calibration: {p} is missing ({where.where}); give ?calibration=FILE, "
+                    f"or calibration={REFERENCE_NAME} for the bench's reference mounting",
+                    field="calibration",
+                )
             return REFERENCE
     else:
         p = Path(path)

@@ -3,7 +3,8 @@
     serial:///dev/ttyUSB0?baud=1000000     the XM430 bus on a U2D2 (options: baud, retries, latency_ms)
     replay://run.mcap?timing=recorded       a recording (options: timing=fast|recorded, speed, strict=1)
 
-Every backend also takes ``calibration=PATH`` (default ``calibrations/arms.toml``). ``sim://``
+Every backend also takes ``calibration=PATH`` (default: the project folder's ``calibrations/arms.toml``,
+which real servos must have; ``calibration=reference`` is the reference mounting). ``sim://``
 (a simulated bus on a new pty, reached through the same driver) is the rig's job:
 :func:`bench.connect.open_arms`.
 """
@@ -75,8 +76,10 @@ def bus_arguments(
 
 
 def resolve_calibration(cs: ConnectionString, given: ArmsCalibration | str | Path | None) -> ArmsCalibration:
-    """The calibration given, else the ``calibration=`` option's file, else ``calibrations/arms.toml``."""
+    """The calibration given, else the ``calibration=`` option's file (``reference``: the reference
+    mounting), else the project folder's ``calibrations/arms.toml``, which real servos (``serial://``)
+    must have (CalibrationError otherwise); a twin or a replay falls back to the reference mounting."""
     if isinstance(given, ArmsCalibration):
         return given
     path = given if given is not None else cs.option("calibration")
-    return load_calibration(path)
+    return load_calibration(path, required=cs.scheme == "serial")
