@@ -445,7 +445,9 @@ CORPUS: list[Case] = [
     C("arms scan -c 'serial:///dev/null?colour=red'", "unknown option colour"),
     C("arms scan -c 'serial:///dev/null?baud=0'", "baud"),
     C("arms scan -c replay://{rec}/hover.mcap", "replay:// is not accepted"),
-    C("arms status -c {bad}/nowhere/tty", "nowhere"),
+    C("arms status -c '{bad}/nowhere/tty?calibration=reference'", "nowhere"),
+    # real servos with no calibrations/arms.toml in the project folder (here: an empty one)
+    C("arms status -c {bad}/nowhere/tty", "no arm calibration", "calibration=reference"),
     C("arms status -c 'sim://?retries=-1'", "retries"),
     C("arms status -c 'sim://?latency_ms=nan'", "latency_ms"),
     C("arms status -c 'sim://?calibration={bad}/vehicle_nonutf8.toml'", "not UTF-8"),
