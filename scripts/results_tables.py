@@ -15,6 +15,9 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from bench.model.morphology import optimal_morphology
 from bench.model.vehicle import Payload
 from bench.trials.sweep.analysis import expected, formula_flight_time_ratio
 from bench.trials.sweep.table import read_csv
@@ -54,22 +57,23 @@ def main() -> None:
         r0 = next(r for r in mo if r["seed"] == 0)
         payload = Payload(1.0, (r0["payload_x_m"], r0["payload_y_m"]))
         e = expected(spec, payload)
-        from bench.model.morphology import optimal_morphology
-
-        opt = [round(float(t)) for t in __import__("numpy").degrees(optimal_morphology(spec, payload).theta_rad)]
+        opt = [round(float(t)) for t in np.degrees(optimal_morphology(spec, payload).theta_rad)]
         times = " / ".join(f"{mean(x, 'flight_time_min'):.3f}" for x in (fx, mc, mo))
         ratio = mean(mo, "flight_time_min") / mean(fx, "flight_time_min")
         arms = ", ".join(str(round(r0[f"theta_{i}_deg"])) for i in range(1, 5))
         errs = " / ".join(f"{100 * mean(x, 'pos_err_rms_3d_m'):.3f}" for x in (fx, mc, mo))
         tilt = max(r["tilt_max_deg"] for x in (fx, mc, mo) for r in x)
-        print(
-            f"| {_label(*pos)} | {times} | {ratio:.4f} / {e.flight_time_ratio:.4f} / "
-            f"{formula_flight_time_ratio(spec, e):.4f} | {mean(fx, 'mean_power_w'):.1f} / {mean(mo, 'mean_power_w'):.1f} | "
-            f"{mean(fx, 'thrust_spread'):.2f} / {mean(mo, 'thrust_spread'):.2f} | {arms} ({', '.join(map(str, opt))}) | "
-            f"{errs} | {tilt:.1f} |"
-        )
+        ratios = f"{ratio:.4f} / {e.flight_time_ratio:.4f} / {formula_flight_time_ratio(spec, e):.4f}"
+        power = f"{mean(fx, 'mean_power_w'):.1f} / {mean(mo, 'mean_power_w'):.1f}"
+        spread = f"{mean(fx, 'thrust_spread'):.2f} / {mean(mo, 'thrust_spread'):.2f}"
+        optimum = ", ".join(map(str, opt))
+        cols = (_label(*pos), times, ratios, power, spread, f"{arms} ({optimum})", errs, f"{tilt:.1f}")
+        print("| " + " | ".join(cols) + " |")
     print()
-    print("| payload | seed 0: conv. / adapt. | seed 1 | seed 2 | adaptive minus conventional, mm (seeds 0, 1, 2) | mean margin |")
+    print(
+        "| payload | seed 0: conv. / adapt. | seed 1 | seed 2 "
+        "| adaptive minus conventional, mm (seeds 0, 1, 2) | mean margin |"
+    )
     print("| --- | --- | --- | --- | --- | --- |")
     for pos in positions:
         v = cells[pos]
@@ -82,8 +86,9 @@ def main() -> None:
         print(f"| {_label(*pos)} | {pairs} | {diff} | {100 * margin:.1f} % |")
     print()
     first = [r["first_estimate_s"] for r in rows if r["first_estimate_s"] is not None]
-    print(f"first estimate: {min(first):.1f}-{max(first):.1f} s; runs without one: "
-          f"{sum(r['first_estimate_s'] is None for r in rows)}; crashed: {sum(r['outcome'] == 'crashed' for r in rows)}")
+    missing = sum(r["first_estimate_s"] is None for r in rows)
+    crashed = sum(r["outcome"] == "crashed" for r in rows)
+    print(f"first estimate: {min(first):.1f}-{max(first):.1f} s; runs without one: {missing}; crashed: {crashed}")
     for name in VARIANTS:
         rtf = [r["real_time_factor"] for r in rows if r["variant"] == name]
         print(f"{name}: median {statistics.median(rtf):.0f}x real time per run")
