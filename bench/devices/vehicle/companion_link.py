@@ -25,7 +25,7 @@ from typing import Any
 
 from bench.devices.vehicle import param_codec
 from bench.devices.vehicle.flight_sample import FlightSample, thrust_from_outputs
-from bench.devices.vehicle.mavlink_session import ECHO_TIMEOUT_S, Identity, MavlinkSession
+from bench.devices.vehicle.mavlink_session import ECHO_TIMEOUT_S, Identity, MavlinkSession, SessionClient
 from bench.errors import DeviceError, DeviceTimeout
 
 #: system 1 (the flight controller's own), MAV_COMP_ID_ONBOARD_COMPUTER, MAV_TYPE_ONBOARD_CONTROLLER
@@ -44,11 +44,11 @@ LINK_TIMEOUT_S = 2.0
 _REFUSED = {1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED"}
 
 
-class CompanionLink:
+class CompanionLink(SessionClient):
     """The companion's session with one flight controller. Build it with :meth:`connect`."""
 
     def __init__(self, session: MavlinkSession, *, clock: Callable[[], float] = time.monotonic) -> None:
-        self.session = session
+        super().__init__(session)
         self._clock = clock
         #: MAV_LANDED_STATE of the last EXTENDED_SYS_STATE (0 undefined, 1 on ground, 2 in air, ...)
         self.landed_state = 0
@@ -93,23 +93,7 @@ class CompanionLink:
             raise DeviceError(f"{self.connection}: {name} = {entry.value:g} N is not a thrust coefficient (> 0)")
         return entry.value
 
-    def close(self) -> None:
-        self.session.close()
-
-    # --- state --------------------------------------------------------------------------------
-    @property
-    def connection(self) -> str:
-        return self.session.connection
-
-    @property
-    def target_system(self) -> int:
-        return self.session.target_system
-
-    @property
-    def armed(self) -> bool:
-        """Whether the autopilot's last heartbeat said armed."""
-        return self.session.armed
-
+    # --- state (the connection, target system and armed flag: SessionClient's) ----------------
     @property
     def last_heartbeat_s(self) -> float:
         """When the autopilot's last heartbeat came (the link's clock)."""

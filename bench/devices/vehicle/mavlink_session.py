@@ -453,3 +453,29 @@ class MavlinkSession:
     def _settle(self, p: _Pending, failure: str | None) -> None:
         del self._pending[p.name]
         self._settled.append(ParamWrite(p.name, p.value, p.param_type, failure))
+
+
+class SessionClient:
+    """What every client of one :class:`MavlinkSession` shows of it (the parameter client, the
+    companion's link): the connection, the autopilot's system id and armed flag, and ``close``."""
+
+    def __init__(self, session: MavlinkSession) -> None:
+        self.session = session
+
+    def close(self) -> None:
+        """Close the link."""
+        self.session.close()
+
+    @property
+    def connection(self) -> str:
+        return self.session.connection
+
+    @property
+    def target_system(self) -> int:
+        """The autopilot's system id."""
+        return self.session.target_system
+
+    @property
+    def armed(self) -> bool:
+        """Whether the autopilot's last heartbeat said armed."""
+        return self.session.armed

@@ -27,7 +27,14 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from types import TracebackType
 
-from bench.devices.vehicle.mavlink_session import ECHO_TIMEOUT_S, RETRIES, Identity, MavlinkSession, param_entry
+from bench.devices.vehicle.mavlink_session import (
+    ECHO_TIMEOUT_S,
+    RETRIES,
+    Identity,
+    MavlinkSession,
+    SessionClient,
+    param_entry,
+)
 from bench.devices.vehicle.params_file import ParamEntry
 from bench.errors import DeviceTimeout
 
@@ -53,11 +60,8 @@ class PushReport:
         return not self.failed
 
 
-class ParamClient:
+class ParamClient(SessionClient):
     """A pymavlink session with one vehicle's autopilot for the parameter protocol."""
-
-    def __init__(self, session: MavlinkSession) -> None:
-        self.session = session
 
     @classmethod
     def connect(cls, connection: str = "udpin://0.0.0.0:14550", *, timeout_s: float = 10.0) -> ParamClient:
@@ -71,24 +75,6 @@ class ParamClient:
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.close()
-
-    def close(self) -> None:
-        """Close the link."""
-        self.session.close()
-
-    @property
-    def connection(self) -> str:
-        return self.session.connection
-
-    @property
-    def target_system(self) -> int:
-        """The autopilot's system id."""
-        return self.session.target_system
-
-    @property
-    def armed(self) -> bool:
-        """Whether the vehicle's last heartbeat said armed."""
-        return self.session.armed
 
     # --- the operations ----------------------------------------------------------------------
     def get(self, name: str, *, timeout_s: float = ECHO_TIMEOUT_S, retries: int = RETRIES) -> ParamEntry | None:
