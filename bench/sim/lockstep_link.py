@@ -3,7 +3,7 @@ on a :class:`~bench.sim.vehicle.vehicle.SimVehicle` stepped by the script's own 
 
 ::
 
-    link = LockstepVehicle(sim.vehicle, hooks=[companion.poll], recorder=rec)
+    link = LockstepVehicle(sim.vehicle, hooks=[(20, companion.poll)], recorder=rec)
     async with link.flight_guard():
         await link.arm()
         await link.takeoff(2.0)             # steps the simulator until 2 m up (or a timeout in sim time)
@@ -53,7 +53,8 @@ POSITION_HZ = 50.0
 class LockstepVehicle:
     """A :class:`~bench.devices.vehicle.base.Vehicle` whose waits step ``vehicle`` (see the module docstring).
 
-    :param hooks: called as ``hook(vehicle)`` before every 1 ms tick, in order
+    :param hooks: ``(every, hook)``: ``hook(vehicle)`` is called before every ``every``-th 1 ms tick
+        (from the first), in order
     :param recorder: where the snapshots and commands go (None: not recorded)
     :param record_every: a snapshot every this many ticks (10: 100 Hz)
     :param t0_ns: log time of simulated t = 0 (default: now)
@@ -64,14 +65,14 @@ class LockstepVehicle:
         vehicle: SimVehicle,
         *,
         limits: FlightLimits = FlightLimits(),
-        hooks: Sequence[Hook] = (),
+        hooks: Sequence[tuple[int, Hook]] = (),
         recorder: Recorder | None = None,
         record_every: int = 10,
         t0_ns: int | None = None,
     ) -> None:
         self.sim = vehicle
         self.limits = limits
-        self.hooks = list(hooks)
+        self.hooks = [(max(1, int(every)), hook) for every, hook in hooks]
         self.recorder = recorder
         self.record_every = int(record_every)
         self.t0_ns = time.time_ns() if t0_ns is None else int(t0_ns)
@@ -81,6 +82,7 @@ class LockstepVehicle:
         self._setpoint_every = max(1, round(1.0 / (SETPOINT_HZ * vehicle.dt_s)))
         self._position_every = max(1, round(1.0 / (POSITION_HZ * vehicle.dt_s)))
         self._cancels_seen = 0
+        self._closed = False
 
     # --- the clock --------------------------------------------------------------------------------
     @property
@@ -96,8 +98,9 @@ class LockstepVehicle:
         """Run ``ticks`` ticks (hooks, snapshot, setpoint stream, physics); a pending cancel is raised here."""
         v, hooks, task = self.sim, self.hooks, asyncio.current_task()
         for _ in range(ticks):
-            for hook in hooks:
-                hook(v)
+            for every, hook in hooks:
+                if self._tick % every == 0:
+                    hook(v)
             if self._snapshots is not None and self._tick % self.record_every == 0:
                 self._snapshots.write(v.state, self.log_time_ns())
             if self._setpoint is not None and self._tick % self._setpoint_every == 0:
@@ -122,9 +125,9 @@ class LockstepVehicle:
     # --- Vehicle: the session -------------------------------------------------------------------
     async def close(self) -> None:
         """Write a last snapshot (the state the flight ended in); the simulator is the caller's."""
-        if self._snapshots is not None and self._tick % self.record_every != 0:
+        if self._snapshots is not None and not self._closed and self._tick % self.record_every != 0:
             self._snapshots.write(self.sim.state, self.log_time_ns())
-            self._tick = 0  # once
+        self._closed = True
 
     async def __aenter__(self) -> LockstepVehicle:
         return self

@@ -102,16 +102,14 @@ def fly_lockstep(
                 task[0].cancel(reason)
 
         monitor = Monitor(f, abort, companion=companion, progress=progress)
-        every = max(1, round(1.0 / (MONITOR_HZ * vehicle.dt_s)))
 
         def sample(v: SimVehicle) -> None:
-            if round(v.time_s / v.dt_s) % every == 0:
-                monitor.sample(v.state)
+            monitor.sample(v.state)
 
         link = LockstepVehicle(
             vehicle,
             limits=FlightLimits(max_altitude_m=spec.max_altitude_m, max_horizontal_m=spec.geofence_m),
-            hooks=[loop.poll, sample],
+            hooks=[(_ticks(vehicle, loop.rate_hz), loop.poll), (_ticks(vehicle, MONITOR_HZ), sample)],
             recorder=rec,
             record_every=RECORD_EVERY,
             t0_ns=t0_ns,
@@ -122,6 +120,11 @@ def fly_lockstep(
     ticks = round(vehicle.time_s / vehicle.dt_s) - ticks0
     run = LockstepRun(ticks, ticks * vehicle.dt_s, wall_s, vehicle.crashed)
     return LockstepFlight(trial_summary(load_vehicle(), f, companion), f, companion, vehicle, run)
+
+
+def _ticks(vehicle: SimVehicle, rate_hz: float) -> int:
+    """How many 1 ms ticks apart a hook at ``rate_hz`` of simulated time runs."""
+    return max(1, round(1.0 / (rate_hz * vehicle.dt_s)))
 
 
 async def _fly(f: Flight, link: LockstepVehicle, task: list[asyncio.Task[Any]]) -> None:

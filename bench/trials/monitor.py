@@ -3,7 +3,7 @@
 :meth:`Monitor.sample` is called about :data:`MONITOR_HZ` times a second of the flight's clock: by
 a task on the wall clock during a live trial, by a hook of the lockstep link during a batch flight.
 From the simulator's truth (when there is one) it fills the hold's samples (the ``hold`` phase
-only), the arm angles' log and the truth series, and checks the abort conditions: a crash, the
+only) and the truth series (mass, CoG, arm angles), and checks the abort conditions: a crash, the
 geofence (a drift beyond ``limits.geofence_m``), a tilt beyond ``limits.max_tilt_deg``. From the
 companion (when one runs here) it takes the last confident estimate in the hold and checks a servo
 fault, a lost companion link and a diverging estimate. An abort calls ``abort(reason)`` (the
@@ -89,7 +89,6 @@ class Monitor:
         f, spec = self.f, self.f.spec
         f.landed, f.armed = bool(s.landed), bool(s.armed)
         theta = tuple(s.theta_meas_rad)
-        f.theta_log.append((now, theta))
         f.truth.append(
             {"t_s": now, "mass_kg": s.mass_kg, "cog_xy_m": [s.cog_body_m[0], s.cog_body_m[1]], "theta_rad": list(theta)}
         )

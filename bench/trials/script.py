@@ -51,9 +51,8 @@ class Flight:
     aborted: str | None = None
     #: the gripper moments: {"event": "grab" | "drop", "t_s": ...}
     events: list[dict[str, Any]] = field(default_factory=list)
-    #: (t_s, measured arm angles rad) at every monitor sample
-    theta_log: list[tuple[float, tuple[float, ...]]] = field(default_factory=list)
-    #: the simulator's truth at every monitor sample (empty on a real vehicle)
+    #: the simulator's truth at every monitor sample: t_s, mass_kg, cog_xy_m and the measured arm
+    #: angles theta_rad (empty on a real vehicle)
     truth: list[dict[str, Any]] = field(default_factory=list)
     #: the flight link's telemetry stopped (set before the abort)
     link_lost: bool = False

@@ -198,14 +198,14 @@ def gripper_events(f: Flight, companion: Companion | None, t0_s: float = 0.0) ->
         masses = [(t, e.estimate.mass_kg) for t, e in during]
         item["estimate_settled_s"] = settled_after_s(masses, t0, masses[-1][1]) if masses else None
         item["theta_before_deg"] = _theta_near(f, t0)
-        item["theta_after_deg"] = _theta_near(f, min(end, f.theta_log[-1][0]) if f.theta_log else t0)
+        item["theta_after_deg"] = _theta_near(f, min(end, f.truth[-1]["t_s"]) if f.truth else t0)
         out.append(item)
     return out
 
 
 def _theta_near(f: Flight, t: float) -> list[float] | None:
     """Mean measured arm angles over the second before ``t`` (deg)."""
-    near = [th for ts, th in f.theta_log if t - 1.0 <= ts < t]
+    near = [s["theta_rad"] for s in f.truth if t - 1.0 <= s["t_s"] < t]
     if not near:
         return None
     return [math.degrees(sum(col) / len(col)) for col in zip(*near, strict=True)]

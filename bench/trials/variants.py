@@ -11,13 +11,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 from bench.companion.decision import Mode
 from bench.errors import UserError
-
-Airframe = Literal["morphing", "fixed"]
-Controller = Literal["adaptive", "conventional"]
+from bench.sim.build import Airframe, Controller
 
 
 @dataclass(frozen=True)
