@@ -16,8 +16,10 @@ tick, calling each hook (the companion, the trial's monitor) before every tick, 
 of every topic :class:`~bench.sim.lockstep.SnapshotRecorder` knows every ``record_every`` ticks and
 the commands to ``/vehicle/command`` as the MAVSDK link records them. What MAVSDK does behind the
 script's back is done here too: the offboard setpoint is streamed at :data:`SETPOINT_HZ` (PX4 drops
-out of OFFBOARD after ``COM_OF_LOSS_T`` without one) and ``stop_offboard`` switches to AUTO.LOITER,
-as MAVSDK's ``Offboard::stop`` asks PX4 for HOLD. Timeouts count simulated seconds.
+out of OFFBOARD after ``COM_OF_LOSS_T`` without one) and ``stop_offboard`` stops the stream and
+switches to AUTO.LOITER, as MAVSDK does (``src/mavsdk/plugins/offboard/offboard_impl.cpp``,
+``OffboardImpl::stop``: ``stop_sending_setpoints()``, then ``set_flight_mode(FlightMode::Hold)``,
+PX4's AUTO_LOITER). Timeouts count simulated seconds.
 
 A hook stops the flight by cancelling the script's task (the trial's abort does): the waits check for
 a pending cancellation after every tick, so it lands within a millisecond of simulated time.
