@@ -25,7 +25,10 @@ def companion(
         str | None,
         typer.Option(help="the arm servos, e.g. serial:///tmp/dxl?baud=57600 (not with --mode fixed)"),
     ] = None,
-    mode: Annotated[str, typer.Option(help="adaptive | estimate-only | fixed")] = "adaptive",
+    mode: Annotated[str, typer.Option(help="adaptive | morph | estimate-only | fixed")] = "adaptive",
+    solver: Annotated[
+        str, typer.Option(help="exact (the exact optimum) | paper (eq 10: a few gradient steps per estimate)")
+    ] = "exact",
     record: Annotated[Path | None, typer.Option(help="record the companion's topics to this MCAP file")] = None,
     duration: Annotated[float | None, typer.Option(help="stop after this many seconds (default: Ctrl-C)")] = None,
     timeout: Annotated[float, typer.Option(help="seconds to wait for the flight controller")] = 15.0,
@@ -40,12 +43,20 @@ def companion(
     if not (math.isfinite(timeout) and 0 < timeout <= 600):
         raise UserError(f"--timeout must be in (0, 600] s, got {timeout:g}", field="timeout")
     with contextlib.ExitStack() as stack:
-        rec = stack.enter_context(companion_recorder(record, mode, vehicle, arms)) if record else None
+        rec = stack.enter_context(companion_recorder(record, mode, vehicle, arms, solver)) if record else None
         shell = stack.enter_context(
-            open_companion(vehicle, arms, mode, recorder=rec, timeout_s=timeout, echo=lambda t: typer.echo(t, err=True))
+            open_companion(
+                vehicle,
+                arms,
+                mode,
+                solver=solver,
+                recorder=rec,
+                timeout_s=timeout,
+                echo=lambda t: typer.echo(t, err=True),
+            )
         )
         previous = {s: signal.signal(s, lambda *_: shell.stop()) for s in (signal.SIGINT, signal.SIGTERM)}
-        typer.echo(f"companion ready: mode {mode}, vehicle {vehicle}, arms {arms or 'none'}", err=False)
+        typer.echo(f"companion ready: mode {mode}, solver {solver}, vehicle {vehicle}, arms {arms or 'none'}")
         try:
             stats = shell.run(duration)
         finally:

@@ -23,7 +23,12 @@ SpecArg = Annotated[
         help="trial spec TOML, or the name of a shipped one (trials/*.toml: hover_offset); flags override it"
     ),
 ]
-VehicleOpt = Annotated[str | None, typer.Option(help="morphing | morphing-conventional | fixed")]
+VehicleOpt = Annotated[
+    str | None, typer.Option(help="morphing | morphing-conventional | fixed (the paper's three) | morphing-at-x")
+]
+SolverOpt = Annotated[
+    str | None, typer.Option(help="the companion's morphology solver: exact | paper (eq 10 in the loop)")
+]
 MassOpt = Annotated[float | None, typer.Option("--payload-mass", help="payload mounted from the start, kg")]
 AtOpt = Annotated[tuple[float, float] | None, typer.Option("--payload-at", help="its body x, y in m")]
 DurationOpt = Annotated[float | None, typer.Option("--duration", help="hover: the hold, s")]
@@ -50,11 +55,7 @@ EXIT_ABORTED = 3
 def _run(
     kind: str,
     spec_path: Path | None,
-    vehicle: str | None,
-    payload_mass: float | None,
-    payload_at: tuple[float, float] | None,
-    duration: float | None,
-    seed: int | None,
+    overrides: dict[str, Any],
     record: Path | None,
     as_json: bool,
     connect: str | None,
@@ -65,13 +66,6 @@ def _run(
     from bench.trials.spec import load_trial_spec
     from bench.trials.trial import run_trial
 
-    overrides: dict[str, Any] = {
-        "vehicle": vehicle,
-        "seed": seed,
-        "payload.mass_kg": payload_mass,
-        "payload.at_m": payload_at,
-        "flight.hover_s": duration,
-    }
     if spec_path is not None:
         spec_path = shipped.find_spec(spec_path, shipped.TRIALS, "trial spec")
     spec = load_trial_spec(spec_path, kind=kind, overrides=overrides)
@@ -153,6 +147,7 @@ def _num(value: Any, fmt: str, scale: float = 1.0) -> str:
 def trial_hover(
     spec: SpecArg = None,
     vehicle: VehicleOpt = None,
+    solver: SolverOpt = None,
     payload_mass: MassOpt = None,
     payload_at: AtOpt = None,
     duration: DurationOpt = None,
@@ -164,15 +159,16 @@ def trial_hover(
     companion_link: CompanionLinkOpt = None,
 ) -> None:
     """Take off, hold the setpoint for the given time with the payload mounted, land."""
-    _run(
-        "hover", spec, vehicle, payload_mass, payload_at, duration, seed, record, as_json, connect, arms, companion_link
-    )
+    flags: dict[str, Any] = {"vehicle": vehicle, "solver": solver, "seed": seed, "flight.hover_s": duration}
+    flags |= {"payload.mass_kg": payload_mass, "payload.at_m": payload_at}
+    _run("hover", spec, flags, record, as_json, connect, arms, companion_link)
 
 
 @trial_app.command("grasp")
 def trial_grasp(
     spec: SpecArg = None,
     vehicle: VehicleOpt = None,
+    solver: SolverOpt = None,
     payload_mass: MassOpt = None,
     payload_at: AtOpt = None,
     seed: SeedOpt = None,
@@ -183,7 +179,9 @@ def trial_grasp(
     companion_link: CompanionLinkOpt = None,
 ) -> None:
     """Hover, grab the object with the gripper (DO_GRIPPER), carry it, release it, land."""
-    _run("grasp", spec, vehicle, payload_mass, payload_at, None, seed, record, as_json, connect, arms, companion_link)
+    flags: dict[str, Any] = {"vehicle": vehicle, "solver": solver, "seed": seed}
+    flags |= {"payload.mass_kg": payload_mass, "payload.at_m": payload_at}
+    _run("grasp", spec, flags, record, as_json, connect, arms, companion_link)
 
 
 def register(app: typer.Typer) -> None:

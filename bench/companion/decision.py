@@ -1,10 +1,21 @@
 """The companion's decision logic: samples in, actions and records out, no I/O.
 
 What the paper's Jetson Nano does (§IV): estimate the mass properties in hover (eq 11-14,
-:mod:`bench.companion.estimator`), choose the optimal morphology for the estimated payload (eq 10,
-the exact solver warm-started from the previous answer), move the arms there, and keep the flight
-controller's model (``MQ_ARMn_DEG``, ``MQ_MASS``, ``MQ_COG_X/Y``, ``MQ_J**``: eq 13 at the measured
-angles) equal to the vehicle that is really there.
+:mod:`bench.companion.estimator`), choose the optimal morphology for the estimated payload, move the
+arms there, and keep the flight controller's model (``MQ_ARMn_DEG``, ``MQ_MASS``, ``MQ_COG_X/Y``,
+``MQ_J**``: eq 13 at the measured angles) equal to the vehicle that is really there.
+
+The morphology comes from one of two solvers (``solver``): ``exact``, the bench's exact
+lexicographic solver (eta first, then C) warm-started from the previous answer, or ``paper``, eq (10)
+as the paper runs it: gradient steps in time, at most :attr:`Policy.paper_steps` for each new
+estimate, each time from its previous answer (the X configuration at first). The two differ where
+eq (10)'s ascent stops short of the exact optimum: on the diagonals, and after a drop, where eq (10)
+walks back toward X while the exact solver goes to the bare vehicle's pinwheel (``docs/results.md``).
+
+Modes (:data:`MODES`): ``adaptive`` estimates, morphs and pushes the model (the paper's method);
+``morph`` estimates and morphs but pushes nothing, so the flight controller keeps its nominal X
+model (the paper's "morphing quadrotor with the conventional controller", and what a stock PX4
+allows in flight); ``estimate-only`` moves nothing; ``fixed`` has no servos (the arms are the X).
 
 :class:`Companion` is driven by :meth:`Companion.on_flight`, :meth:`Companion.on_arms`,
 :meth:`Companion.on_link` and :meth:`Companion.step`; ``step`` returns a :class:`Step` with what to
@@ -39,8 +50,12 @@ from bench.model.metrics import evaluate
 from bench.model.morphology import MorphologyResult, optimal_morphology
 from bench.model.vehicle import Payload, VehicleSpec
 
-Mode = Literal["adaptive", "estimate-only", "fixed"]
-MODES: tuple[Mode, ...] = ("adaptive", "estimate-only", "fixed")
+Mode = Literal["adaptive", "morph", "estimate-only", "fixed"]
+MODES: tuple[Mode, ...] = ("adaptive", "morph", "estimate-only", "fixed")
+#: the modes that move the arms
+MORPHING_MODES: tuple[Mode, ...] = ("adaptive", "morph")
+Solver = Literal["exact", "paper"]
+SOLVERS: tuple[Solver, ...] = ("exact", "paper")
 
 
 @dataclass(frozen=True)
@@ -63,6 +78,8 @@ class Policy:
     arrived_tol_rad: float = math.radians(0.5)
     #: an estimate this far from the last good one, without a window restart, is a divergence (kg)
     diverge_mass_kg: float = 1.0
+    #: ``solver="paper"``: eq (10) steps taken for each new estimate, from the previous answer
+    paper_steps: int = 5
 
 
 @dataclass(frozen=True)
@@ -123,12 +140,21 @@ class Companion:
     """The paper's companion loop as a plain object (see the module docstring)."""
 
     def __init__(
-        self, spec: VehicleSpec, mode: Mode = "adaptive", *, gates: Gates = Gates(), policy: Policy = Policy()
+        self,
+        spec: VehicleSpec,
+        mode: Mode = "adaptive",
+        *,
+        solver: Solver = "exact",
+        gates: Gates = Gates(),
+        policy: Policy = Policy(),
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+        if solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, got {solver!r}")
         self.spec = spec
         self.mode: Mode = mode
+        self.solver: Solver = solver
         self.policy = policy
         self.estimator = HoverEstimator(spec, gates)
         self.theta_meas_rad: tuple[float, ...] = tuple(float(t) for t in X_CONFIG_RAD)
@@ -142,6 +168,8 @@ class Companion:
         self.last_good: WindowEstimate | None = None
         self.basis: WindowEstimate | None = None
         self._result: MorphologyResult | None = None
+        #: eq (10)'s iterate (``solver="paper"``): where its next steps start
+        self._iterate_rad: np.ndarray | None = None
         self._next_estimate_s = 0.0
         self._next_push_s = 0.0
         self._sent: dict[str, float] = {}
@@ -183,7 +211,7 @@ class Companion:
         if now_s >= self._next_estimate_s:
             self._next_estimate_s = now_s + self.policy.estimate_period_s
             self._take_estimate(now_s, out)
-        if self.mode != "adaptive":
+        if self.mode not in MORPHING_MODES:
             return out
         if not self.link_ok:
             if self.moving or self._arrived_pending:
@@ -198,7 +226,7 @@ class Companion:
         return out
 
     def _check_faults(self, now_s: float, out: Step) -> bool:
-        if not self.faulted_arms or self.mode != "adaptive":
+        if not self.faulted_arms or self.mode not in MORPHING_MODES:
             return False
         if self.goal_rad is not None and self.goal_rad == self.theta_meas_rad and not self._arrived_pending:
             return False  # already holding
@@ -243,9 +271,8 @@ class Companion:
             return
         p = self.policy
         payload = self.payload_of(est)
-        warm = None if self._result is None else np.asarray(self._result.theta_rad)
         try:
-            result = optimal_morphology(self.spec, payload or Payload.none(), warm_start=warm)
+            result = self._solve(payload or Payload.none())
         except BenchError as exc:
             out.log.append(f"no morphology for the estimated payload: {exc}; holding")
             return
@@ -267,6 +294,17 @@ class Companion:
         self.estimator.reset()
         out.move_rad = goal
         out.decision = self._record(now_s, True, reason, result, saving_w)
+
+    def _solve(self, payload: Payload) -> MorphologyResult:
+        """The morphology for ``payload`` from the chosen solver, continuing from its previous answer."""
+        if self.solver == "paper":  # eq (10): a few steps in time from its last iterate (X at first)
+            result = optimal_morphology(
+                self.spec, payload, method="paper", warm_start=self._iterate_rad, max_iter=self.policy.paper_steps
+            )
+            self._iterate_rad = np.asarray(result.theta_rad)  # the iteration goes on whether or not the arms move
+            return result
+        warm = None if self._result is None else np.asarray(self._result.theta_rad)
+        return optimal_morphology(self.spec, payload, warm_start=warm)
 
     def _why_move(self, est: WindowEstimate, saving_w: float, power_here_w: float) -> str:
         p = self.policy
@@ -293,6 +331,10 @@ class Companion:
         theta = np.asarray(self.theta_meas_rad)
         arrived = self._arrived_pending and self._at_goal()
         if not (arrived or force or now_s >= self._next_push_s):
+            return
+        if self.mode == "morph":  # the controller keeps its nominal model: nothing to push
+            if arrived or force:
+                self._arrived_pending = False
             return
         values = controller_params(self.spec, theta, self.payload_of(est))
         if arrived or force:

@@ -6,7 +6,7 @@ import contextlib
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from bench.companion.decision import MODES, Companion, Mode
+from bench.companion.decision import MODES, SOLVERS, Companion, Mode, Solver
 from bench.companion.shell import CompanionShell
 from bench.connect import open_arms
 from bench.devices.arms.base import ArmSet
@@ -23,18 +23,26 @@ def check_mode(mode: str) -> Mode:
     return mode
 
 
+def check_solver(solver: str) -> Solver:
+    if solver not in SOLVERS:
+        raise UserError(f"--solver must be one of {', '.join(SOLVERS)}, got {solver!r}", field="solver")
+    return solver
+
+
 @contextlib.contextmanager
 def open_companion(
     vehicle_url: str,
     arms_url: str | None,
     mode: str = "adaptive",
     *,
+    solver: str = "exact",
     recorder: Recorder | None = None,
     timeout_s: float = 15.0,
     echo: Callable[[str], None] | None = None,
 ) -> Iterator[CompanionShell]:
     """``with open_companion(...) as shell: shell.run()``: the link and the arms are closed after."""
     checked = check_mode(mode)
+    solver_checked = check_solver(solver)
     parse(vehicle_url, allowed=MAVLINK_SCHEMES)  # one-line error for a bad URL before anything opens
     if checked == "fixed" and arms_url is not None:
         raise UserError("--mode fixed has no arm servos: leave out --arms", field="arms")
@@ -47,14 +55,16 @@ def open_companion(
             arms = stack.enter_context(open_arms(arms_url, spec=spec, recorder=recorder))
         link = CompanionLink.connect(vehicle_url, timeout_s=timeout_s)
         stack.callback(link.close)
-        yield CompanionShell(Companion(spec, checked), link, arms, recorder=recorder, echo=echo)
+        yield CompanionShell(Companion(spec, checked, solver=solver_checked), link, arms, recorder=recorder, echo=echo)
 
 
-def companion_recorder(path: Path, mode: str, vehicle_url: str, arms_url: str | None) -> Recorder:
+def companion_recorder(
+    path: Path, mode: str, vehicle_url: str, arms_url: str | None, solver: str = "exact"
+) -> Recorder:
     """A recorder for the companion's own log: the vehicle TOML and its settings as metadata."""
     from bench.telemetry.metadata import standard_metadata
     from bench.vehicles import vehicle_toml_text
 
-    spec = {"companion": {"mode": mode, "vehicle": vehicle_url, "arms": arms_url or ""}}
+    spec = {"companion": {"mode": mode, "solver": solver, "vehicle": vehicle_url, "arms": arms_url or ""}}
     metadata, attachments = standard_metadata(vehicle_toml_text(), spec=spec)
     return Recorder(path, metadata, attachments)

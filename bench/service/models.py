@@ -14,9 +14,10 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from bench.bounds import FLIGHT_PAYLOAD
 from bench.checks import MAX_SEED
+from bench.companion.decision import SOLVERS
 from bench.service.jobs import job_of_recording
 from bench.service.store import STATES
-from bench.trials.spec import FIELD_BOUNDS
+from bench.trials.spec import FIELD_BOUNDS, GAIN_SETS
 from bench.trials.variants import VARIANTS
 
 if TYPE_CHECKING:
@@ -96,6 +97,12 @@ class TrialRequest(Strict):
     kind: Literal["hover", "grasp"] = "hover"
     base: str | None = Field(None, pattern=SPEC_NAME, description="a spec in trials/ (e.g. hover_offset)")
     vehicle: Literal[tuple(VARIANTS)] | None = None  # type: ignore[valid-type]
+    solver: Literal[tuple(SOLVERS)] | None = Field(  # type: ignore[valid-type]
+        None, description="the companion's morphology solver: exact, or paper (eq 10 in the loop)"
+    )
+    gains: Literal[tuple(GAIN_SETS)] | None = Field(  # type: ignore[valid-type]
+        None, description="the simulated firmware's rate-loop gain set"
+    )
     seed: int | None = Field(None, ge=0, le=MAX_SEED)
     payload: PayloadIn | None = None
     flight: FlightIn | None = None

@@ -5,7 +5,9 @@
     spec = load_trial_spec("trials/hover_offset.toml", kind="hover", overrides={"seed": 3})
 
 Top-level keys: ``kind`` (``hover`` | ``grasp``), ``vehicle`` (``morphing`` | ``morphing-conventional``
-| ``fixed``, :mod:`bench.trials.variants`), ``seed``; tables ``[payload]`` (mounted from the start:
+| ``fixed`` | ``morphing-at-x``, :mod:`bench.trials.variants`), ``solver`` (the companion's: ``exact`` |
+``paper``, eq 10 in the loop), ``gains`` (the firmware's rate-loop gain set: ``bench`` | ``px4``),
+``seed``; tables ``[payload]`` (mounted from the start:
 ``mass_kg``, ``at_m = [x, y]`` body frame), ``[flight]`` (``takeoff_alt_m``, ``hover_s``,
 ``waypoints_ned_m`` = a list of [north, east, down] visited before the hold), ``[grasp]`` (the
 object within reach and the gripper events: ``mass_kg``, ``at_m``, ``settle_s`` before the grab,
@@ -26,12 +28,15 @@ from typing import Any
 
 from bench.bounds import FLIGHT_PAYLOAD
 from bench.checks import MAX_SEED, check_int, check_number
+from bench.companion.decision import SOLVERS
 from bench.errors import SpecError
 from bench.sim.build import DEFAULT_LINKS, SimSpec, sim_spec
 from bench.tomlspec import read_toml
 from bench.trials.variants import VARIANTS, Variant, variant
 
 KINDS = ("hover", "grasp")
+#: the simulated firmware's rate-loop gain sets (``bench.sim.vehicle.gain_sets``)
+GAIN_SETS = ("bench", "px4")
 
 
 @dataclass(frozen=True)
@@ -40,6 +45,10 @@ class TrialSpec:
 
     kind: str = "hover"
     vehicle: str = "morphing"
+    #: the companion's morphology solver: ``exact`` or ``paper`` (eq 10, a few steps per estimate)
+    solver: str = "exact"
+    #: the simulated firmware's rate-loop gain set (``bench.sim.vehicle.gain_sets``)
+    gains: str = "bench"
     seed: int = 1
     payload_mass_kg: float = 0.0
     payload_at_m: tuple[float, float] = (0.0, 0.0)
@@ -69,7 +78,7 @@ class TrialSpec:
         return dataclasses.asdict(self)
 
 
-_TOP = {"kind", "vehicle", "seed", "payload", "flight", "grasp", "limits"}
+_TOP = {"kind", "vehicle", "solver", "gains", "seed", "payload", "flight", "grasp", "limits"}
 _TABLES: dict[str, set[str]] = {
     "payload": {"mass_kg", "at_m"},
     "flight": {"takeoff_alt_m", "hover_s", "waypoints_ned_m", "settle_hold_s"},
@@ -113,6 +122,9 @@ def parse_trial_spec(data: dict[str, Any], *, kind: str | None = None) -> TrialS
         raise SpecError(f"kind: must be one of {', '.join(KINDS)}, got {values['kind']!r}", field="kind")
     if "vehicle" in data:
         values["vehicle"] = variant(str(data["vehicle"])).name
+    for key in ("solver", "gains"):
+        if key in data:
+            values[key] = data[key]
     if "seed" in data:
         values["seed"] = check_int("seed", data["seed"], ge=0, le=MAX_SEED, error=SpecError)
     for table, keys in _TABLES.items():
@@ -145,6 +157,10 @@ def _field(table: str, key: str, name: str, value: Any) -> dict[str, Any]:
 def check_spec(spec: TrialSpec) -> TrialSpec:
     """Cross-field checks: setpoints inside the limits, the hold's settling shorter than the hold."""
     variant(spec.vehicle)
+    if spec.solver not in SOLVERS:
+        raise SpecError(f"solver: must be one of {', '.join(SOLVERS)}, got {spec.solver!r}", field="solver")
+    if spec.gains not in GAIN_SETS:
+        raise SpecError(f"gains: must be one of {', '.join(GAIN_SETS)}, got {spec.gains!r}", field="gains")
     if spec.kind not in KINDS:
         raise SpecError(f"kind: must be one of {', '.join(KINDS)}, got {spec.kind!r}", field="kind")
     if spec.takeoff_alt_m > spec.max_altitude_m:

@@ -176,6 +176,7 @@ def companion_figures(companion: Companion | None, t0_s: float = 0.0) -> dict[st
     history = companion.history
     return {
         "mode": companion.mode,
+        "solver": companion.solver,
         "estimates": len(history),
         "first_estimate_s": history[0].time_s - t0_s if history else None,
         "arm_moves": len(moves),

@@ -256,7 +256,7 @@ async def _bench(f: Flight, rec: Recorder, where: _Bench) -> AsyncIterator[Sourc
             if arms is None:  # a companion runs on the vehicle (bench companion), or none
                 yield Sources(None, None, vehicle)
                 return
-            async with running_companion(companion_link, arms, spec.variant.companion, rec) as shell:
+            async with running_companion(companion_link, arms, spec.variant.companion, rec, spec.solver) as shell:
                 yield Sources(None, shell, vehicle)
             return
     v = spec.variant
@@ -278,17 +278,17 @@ async def _bench(f: Flight, rec: Recorder, where: _Bench) -> AsyncIterator[Sourc
                 limits=limits,
                 extra_links=(f"udpout://127.0.0.1:{port}",),
             ) as (link, sitl),
-            running_companion(f"udpin://127.0.0.1:{port}", arms_url, v.companion, rec) as shell,
+            running_companion(f"udpin://127.0.0.1:{port}", arms_url, v.companion, rec, spec.solver) as shell,
         ):
             yield Sources(sitl, shell, link)
 
 
 @contextlib.asynccontextmanager
 async def running_companion(
-    vehicle_url: str, arms_url: str | None, mode: str, rec: Recorder
+    vehicle_url: str, arms_url: str | None, mode: str, rec: Recorder, solver: str = "exact"
 ) -> AsyncIterator[CompanionShell]:
     """The companion's loop on a thread of this process while the block runs (it records into ``rec``)."""
-    with open_companion(vehicle_url, arms_url, mode, recorder=rec) as shell:
+    with open_companion(vehicle_url, arms_url, mode, solver=solver, recorder=rec) as shell:
         thread = threading.Thread(target=shell.run, name="companion", daemon=True)
         thread.start()
         try:

@@ -1,11 +1,17 @@
-"""The vehicles the paper compares, as the bench builds them: airframe, controller and companion mode.
+"""The vehicles the paper compares (Fig. 8), as the bench builds them: airframe, controller, companion.
 
 * ``morphing``: the morphing frame, the adaptive controller (``MQ_CTRL_MODE`` 1) and the adaptive
-  companion (estimate, morph, push) - the paper's method;
+  companion (estimate, morph, push the model) - the paper's method;
 * ``morphing-conventional``: the morphing frame with the conventional controller (``MQ_CTRL_MODE``
-  0) and an estimate-only companion (it records its estimates and moves nothing: the arms stay at X);
+  0: the X geometry, the CoG at the centre, the nominal mass and inertia) and a companion that
+  estimates and morphs the arms but pushes nothing - the paper's "morphing quadrotor with the
+  conventional quadrotor controller", and what an unmodified PX4 allows in flight;
 * ``fixed``: the fixed X quadrotor (no arm servos) with the conventional controller; the companion
   only estimates.
+
+One more, not the paper's: ``morphing-at-x``, the morphing frame whose arms stay at X (conventional
+controller, an estimate-only companion) - the fixed X flown on the morphing frame's servos, a check
+of the bench (it flies as ``fixed`` to the last digit).
 """
 
 from __future__ import annotations
@@ -29,10 +35,13 @@ VARIANTS: dict[str, Variant] = {
     v.name: v
     for v in (
         Variant("morphing", "morphing", "adaptive", "adaptive"),
-        Variant("morphing-conventional", "morphing", "conventional", "estimate-only"),
+        Variant("morphing-conventional", "morphing", "conventional", "morph"),
         Variant("fixed", "fixed", "conventional", "fixed"),
+        Variant("morphing-at-x", "morphing", "conventional", "estimate-only"),
     )
 }
+#: the three vehicles of the paper's Fig. 8
+PAPER_VARIANTS = ("fixed", "morphing-conventional", "morphing")
 
 
 def variant(name: str) -> Variant:

@@ -91,7 +91,7 @@ def test_a_hover_grid_as_a_job(service: Service) -> None:
     grid = {
         "name": "two",
         "payload": {"distances_m": [0.15], "directions": ["+y"]},
-        "runs": {"variants": ["fixed", "morphing"], "seeds": [3]},
+        "runs": {"variants": ["fixed", "morphing"], "solvers": ["exact"], "gains": ["bench"], "seeds": [3]},
         "flight": {"hover_s": 14.0, "hold_s": 6.0},
         "grasp": {"enabled": False},
     }
@@ -120,7 +120,7 @@ def test_cancelling_a_hover_grid_keeps_the_runs_it_flew(service: Service) -> Non
     grid = {
         "name": "six",
         "payload": {"distances_m": [0.05, 0.10, 0.15], "directions": ["+y"]},
-        "runs": {"variants": ["fixed", "morphing"], "seeds": [3]},
+        "runs": {"variants": ["fixed", "morphing"], "solvers": ["exact"], "gains": ["bench"], "seeds": [3]},
         "flight": {"hover_s": 14.0, "hold_s": 6.0},
         "grasp": {"enabled": False},
     }

@@ -26,7 +26,7 @@ SPEC = load_vehicle()
 TINY = {
     "name": "tiny",
     "payload": {"distances_m": [0.0, 0.15], "directions": ["+y"]},
-    "runs": {"variants": ["fixed", "morphing"], "seeds": [3]},
+    "runs": {"variants": ["fixed", "morphing"], "solvers": ["exact"], "gains": ["bench"], "seeds": [3]},
     "flight": {"hover_s": 14.0, "hold_s": 6.0},
     "grasp": {"enabled": False},
 }
@@ -125,7 +125,8 @@ def test_a_changed_flight_flies_again_and_a_new_seed_only_its_runs(tiny: tuple[P
     (work / "runs").mkdir(parents=True)
     for p in (out / "runs").glob("*.json"):
         (work / "runs" / p.name).write_bytes(p.read_bytes())
-    more = {**TINY, "runs": {"variants": ["fixed"], "seeds": [3, 4]}, "payload": {"distances_m": [0.0]}}
+    runs = {"variants": ["fixed"], "gains": ["bench"], "seeds": [3, 4]}
+    more = {**TINY, "runs": runs, "payload": {"distances_m": [0.0]}}
     report = run_sweep(parse_grid(more), work, workers=1, progress=lambda _line: None, figures=False)
     assert (report.total, report.flown, report.reused) == (2, 1, 1)
     shorter = {**more, "flight": {"hover_s": 12.0, "hold_s": 4.0}}
@@ -153,7 +154,8 @@ def test_the_command_runs_a_spec_file(tiny: tuple[Path, list[str]], tmp_path: Pa
     spec = tmp_path / "tiny.toml"
     spec.write_text(
         'name = "tiny"\n[payload]\ndistances_m = [0.0, 0.15]\ndirections = ["+y"]\n'
-        '[runs]\nvariants = ["fixed", "morphing"]\nseeds = [3]\n[flight]\nhover_s = 14.0\nhold_s = 6.0\n'
+        '[runs]\nvariants = ["fixed", "morphing"]\nsolvers = ["exact"]\ngains = ["bench"]\nseeds = [3]\n'
+        "[flight]\nhover_s = 14.0\nhold_s = 6.0\n"
         "[grasp]\nenabled = false\n"
     )
     done = subprocess.run(
@@ -192,7 +194,7 @@ def test_a_crash_is_an_outcome_with_no_hold(tmp_path: Path) -> None:
     grid = parse_grid(
         {
             "payload": {"distances_m": [0.30], "directions": ["+x"]},
-            "runs": {"variants": ["fixed"], "seeds": [0]},
+            "runs": {"variants": ["fixed"], "gains": ["bench"], "seeds": [0]},
             "flight": {"hover_s": 10.0, "hold_s": 4.0},
             "grasp": {"enabled": False},
         }

@@ -2,7 +2,7 @@
 
 * The paper's control claim, where it holds here: with 1 kg at 20 cm on +y the adaptive controller
   (morphing, the companion in the loop) holds position more tightly than the conventional one
-  (the morphing frame at X) on every seed; at 20 cm on +x only in the mean over the seeds.
+  (``morphing-at-x``: the morphing frame held at X) on every seed; at 20 cm on +x only in the mean over the seeds.
 * Where the simulation departs from the paper: at 20 cm on the diagonal the X configuration does
   not crash but rocks in a limit cycle; no rotor saturates; with the true mass model in the
   controller the same X holds still; and the companion, whose hover gates reject the rocking,
@@ -40,7 +40,12 @@ def at_20_cm(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, str, i
     grid = parse_grid(
         {
             "payload": {"distances_m": [0.20], "directions": ["+x", "+y"]},
-            "runs": {"variants": ["morphing-conventional", "morphing"], "seeds": list(SEEDS)},
+            "runs": {
+                "variants": ["morphing-at-x", "morphing"],
+                "solvers": ["exact"],
+                "gains": ["bench"],
+                "seeds": list(SEEDS),
+            },
             "grasp": {"enabled": False},
         }
     )
@@ -55,7 +60,7 @@ def at_20_cm(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, str, i
 @pytest.mark.slow
 def test_the_adaptive_controller_holds_tighter_than_the_conventional_with_the_payload_on_y(at_20_cm) -> None:
     adaptive = [at_20_cm[("morphing", "+y", s)] for s in SEEDS]
-    conventional = [at_20_cm[("morphing-conventional", "+y", s)] for s in SEEDS]
+    conventional = [at_20_cm[("morphing-at-x", "+y", s)] for s in SEEDS]
     assert all(a < c for a, c in zip(adaptive, conventional, strict=True)), (adaptive, conventional)
     margin = 1 - np.mean(adaptive) / np.mean(conventional)
     assert 0.02 < margin < 0.10  # docs/results.md: 5.7 %
@@ -66,7 +71,7 @@ def test_the_adaptive_controller_holds_tighter_than_the_conventional_with_the_pa
 @pytest.mark.slow
 def test_with_the_payload_on_x_it_holds_in_the_mean_but_not_on_every_seed(at_20_cm) -> None:
     adaptive = [at_20_cm[("morphing", "+x", s)] for s in SEEDS]
-    conventional = [at_20_cm[("morphing-conventional", "+x", s)] for s in SEEDS]
+    conventional = [at_20_cm[("morphing-at-x", "+x", s)] for s in SEEDS]
     assert np.mean(adaptive) < np.mean(conventional)
     assert 0.01 < 1 - np.mean(adaptive) / np.mean(conventional) < 0.08  # docs/results.md: 3.9 %
     # seed 0: the conventional controller is the tighter one, by less than a millimetre

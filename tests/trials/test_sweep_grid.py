@@ -21,24 +21,31 @@ def test_the_shipped_spec_is_the_papers_grid_and_the_default() -> None:
     # the paper: 1 kg at 0, 5, 10, 15, 20 cm in +x, +y and diagonal; the centre is one position
     positions = {k.payload_at_m for k in grid.runs()}
     assert len(positions) == 1 + 4 * 3
-    assert len(grid.runs()) == 13 * 3 * 3 == 117
-    assert len({k.run_id for k in grid.runs()}) == 117
+    # the paper's three vehicles; the two that morph fly both solvers; every one both gain sets
+    assert grid.variants == ("fixed", "morphing-conventional", "morphing")
+    assert len(grid.runs()) == 13 * 3 * (1 + 2 + 2) * 2 == 390
+    assert len({k.run_id for k in grid.runs()}) == 390
+    fixed = [k for k in grid.runs() if k.variant == "fixed"]
+    assert {k.solver for k in fixed} == {"exact"} and {k.gains for k in fixed} == {"bench", "px4"}
     assert grid.hover.payload_mass_kg == 1.0 and grid.hold_s == 15.0
     # every run flies the hover trial's spec: its variant, position and seed set, the rest shared
-    spec = grid.spec_for(RunKey("morphing", "+y", 0.15, 2))
+    spec = grid.spec_for(RunKey("morphing", "+y", 0.15, 2, "paper", "px4"))
     assert (spec.kind, spec.vehicle, spec.seed, spec.payload_at_m) == ("hover", "morphing", 2, (0.0, 0.15))
+    assert (spec.solver, spec.gains) == ("paper", "px4")
     assert (spec.payload_mass_kg, spec.hover_s, spec.settle_hold_s) == (1.0, 35.0, 20.0)
     assert grid.grasp.kind == "grasp" and (grid.grasp.pickup_mass_kg, grid.grasp.pickup_at_m) == (0.5, (0.0, 0.2))
     diagonal = [k for k in grid.runs() if k.direction == "diagonal" and k.distance_m == 0.20]
     x, y = diagonal[0].payload_at_m
     assert x == pytest.approx(y) and math.hypot(x, y) == pytest.approx(0.20)
-    assert [k.payload_at_m for k in grid.runs() if k.direction == CENTRE] == [(0.0, 0.0)] * 9
+    assert [k.payload_at_m for k in grid.runs() if k.direction == CENTRE] == [(0.0, 0.0)] * 30
 
 
 def test_run_ids_name_the_variant_position_and_seed() -> None:
     assert RunKey("morphing", "+y", 0.15, 2).run_id == "morphing__x+0000_y+0150__seed2"
     assert RunKey("fixed", "diagonal", 0.20, 0).run_id == "fixed__x+0141_y+0141__seed0"
     assert RunKey("fixed", "-x", 0.05, 0).run_id == "fixed__x-0050_y+0000__seed0"
+    assert RunKey("morphing", "+y", 0.15, 2, "paper").run_id == "morphing__x+0000_y+0150__seed2__paper"
+    assert RunKey("fixed", "+y", 0.15, 2, "exact", "px4").run_id == "fixed__x+0000_y+0150__seed2__px4"
 
 
 def test_the_settings_hash_follows_what_changes_a_run() -> None:
@@ -49,6 +56,7 @@ def test_the_settings_hash_follows_what_changes_a_run() -> None:
     digest = spec_digest(base.hover)
     assert spec_digest(other_seeds.hover) == digest  # more seeds: the old runs still count
     assert spec_digest(base.spec_for(RunKey("fixed", "+x", 0.1, 2))) == digest  # a run's own key is not hashed
+    assert spec_digest(base.spec_for(RunKey("morphing", "+x", 0.1, 2, "paper", "px4"))) == digest
     assert spec_digest(longer.hover) != digest
     assert spec_digest(heavier.hover) != digest
 

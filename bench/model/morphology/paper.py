@@ -90,10 +90,14 @@ def project(spec: VehicleSpec, theta: FloatArray, sweeps: int) -> FloatArray:
     return t
 
 
-def solve(spec: VehicleSpec, payload: Payload, settings: PaperSettings | None = None) -> PaperOutcome:
-    """Run eq (10) from the X configuration."""
+def solve(
+    spec: VehicleSpec, payload: Payload, settings: PaperSettings | None = None, start_rad: FloatArray | None = None
+) -> PaperOutcome:
+    """Run eq (10) from the X configuration, or from ``start_rad``: its previous answer, as the paper
+    runs it in flight (time step k to k + 1 for each new estimate, ``max_iter`` steps at most)."""
     st = settings or PaperSettings()
-    theta = project(spec, X_CONFIG_RAD.copy(), st.repair_sweeps)
+    start = X_CONFIG_RAD if start_rad is None else np.asarray(start_rad, dtype=float)
+    theta = project(spec, start.copy(), st.repair_sweeps)
     tol = math.radians(st.tol_deg)
 
     def figures(x: FloatArray) -> FloatArray:

@@ -27,10 +27,11 @@ def optimal_morphology(
 
     ``method="exact"`` (default) is the exact lexicographic solver (``exact.ExactSettings``
     fields as options); ``"paper"`` is eq (10) as printed (``paper.PaperSettings`` fields:
-    beta1, beta2, max_iter, tol_deg, ...). ``warm_start`` (rad, exact only): previous answers,
-    (4,) or (K, 4), to continue first. Raises InvalidPayload, InvalidMorphology (a bad warm
-    start), InfeasiblePayload (no morphology carries it) or InfeasibleResult (the method's answer
-    cannot fly although another morphology could).
+    beta1, beta2, max_iter, tol_deg, ...). ``warm_start`` (rad): for the exact solver previous
+    answers, (4,) or (K, 4), to continue first; for eq (10) the one previous answer (4,) to take its
+    steps from (the paper's iteration in time), else it starts at the X configuration. Raises
+    InvalidPayload, InvalidMorphology (a bad warm start), InfeasiblePayload (no morphology carries
+    it) or InfeasibleResult (the method's answer cannot fly although another morphology could).
     """
     payload = validate_payload(payload)
     return _flies(_solve(spec, payload, method, warm_start, options))
@@ -55,11 +56,14 @@ def _solve(
             out.reachable,
         )
     if method == "paper":
+        start = None
         if warm_start is not None:
-            raise UserError("the paper's method (eq 10) always starts at the X configuration; no warm start")
+            start = validate_theta(spec, warm_start, check_spacing=False)
+            if start.shape != (4,):
+                raise UserError(f"eq (10) continues from one previous answer (four angles), got shape {start.shape}")
         settings = paper.PaperSettings(**options)
         exact.check_total_thrust(spec, payload)
-        out_p = paper.solve(spec, payload, settings)
+        out_p = paper.solve(spec, payload, settings, start)
         return MorphologyResult(spec, payload, out_p.theta_rad, "paper", out_p.iterations, out_p.converged)
     raise UserError(f"unknown morphology method {method!r}: choose one of {', '.join(METHODS)}")
 

@@ -28,10 +28,11 @@ from bench.trials.sweep.analysis import expected
 from bench.trials.sweep.grid import CENTRE, DIRECTIONS, HoverGrid
 from bench.vehicles import load_vehicle
 
-COLOURS = {"fixed": "C0", "morphing-conventional": "C1", "morphing": "C2"}
+COLOURS = {"fixed": "C0", "morphing-conventional": "C1", "morphing": "C2", "morphing-at-x": "C3"}
 LABELS = {
     "fixed": "fixed X (conventional)",
-    "morphing-conventional": "morphing frame, conventional (arms at X)",
+    "morphing-conventional": "morphing frame, conventional controller (arms morphed)",
+    "morphing-at-x": "morphing frame held at X, conventional",
     "morphing": "morphing, adaptive (the paper's method)",
 }
 Row = dict[str, Any]
@@ -255,7 +256,9 @@ HOVER_FIGURES: dict[str, Callable[[Sequence[Row], HoverGrid, Path], Path]] = {
 
 
 def write_figures(rows: Sequence[Row], grid: HoverGrid, grasp: dict[str, Any] | None, folder: Path) -> list[Path]:
-    """Every figure into ``folder``; the grasp figure only with a grasp record."""
+    """Every figure into ``folder`` for the grid's first solver and gain set (the variants side by
+    side; ``scripts/results_tables.py`` compares the rest); the grasp figure only with a grasp record."""
+    rows = [r for r in rows if r["solver"] == grid.solvers[0] and r["gains"] == grid.gains[0]]
     out = [plot(rows, grid, folder / name) for name, plot in HOVER_FIGURES.items()] if rows else []
     if grasp is not None:
         out.append(plot_grasp(grasp, folder / "grasp.png"))

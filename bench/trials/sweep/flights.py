@@ -53,6 +53,8 @@ def fly_hover(key: RunKey, hover: TrialSpec) -> dict[str, Any]:
         "settings_hash": spec_digest(spec),
         "key": {
             "variant": key.variant,
+            "solver": key.solver,
+            "gains": key.gains,
             "direction": key.direction,
             "distance_m": key.distance_m,
             "seed": key.seed,

@@ -6,7 +6,7 @@
     for key in grid.runs(): ...
 
 A spec has a top-level ``name`` and the tables ``[payload]`` (mass, distances, directions),
-``[runs]`` (variants, seeds), ``[flight]`` (take-off altitude, the hover and the hold measured at its
+``[runs]`` (variants, solvers, gains, seeds), ``[flight]`` (take-off altitude, the hover and the hold measured at its
 end) and ``[grasp]`` (the grasp figure's flight); every key is optional, the defaults are the paper's
 grid (``sweeps/paper_hover_grid.toml`` spells them out). Unknown keys are errors.
 
@@ -16,10 +16,13 @@ Every flight of a grid is a :class:`~bench.trials.spec.TrialSpec`, the spec ``be
 :attr:`HoverGrid.grasp` is the grasp figure's flight. Numbers are checked against the trial spec's
 own bounds (:data:`bench.trials.spec.FIELD_BOUNDS`, :data:`bench.bounds.FLIGHT_PAYLOAD`).
 
-One run is a :class:`RunKey`: a variant (:mod:`bench.trials.variants`), a payload position and a
-seed. A distance of 0 is the same position in every direction, so it is flown once: the paper's
-grid (0-20 cm in 5 cm steps on +x, +y and the diagonal) has 13 positions, x 3 variants x 3 seeds
-= 117 runs.
+One run is a :class:`RunKey`: a variant (:mod:`bench.trials.variants`), the companion's solver
+(``exact`` or ``paper``, eq 10 in the loop; a vehicle that does not morph flies one solver only:
+it never solves), the firmware's rate-loop gain set (``bench`` or ``px4``,
+``bench.sim.vehicle.gain_sets``), a payload position and a seed. A distance of 0 is the same
+position in every direction, so it is flown once: the paper's grid (0-20 cm in 5 cm steps on +x, +y
+and the diagonal) has 13 positions; with the three vehicles, both solvers, both gain sets and three
+seeds that is 13 x 3 x (1 + 2 + 2) x 2 = 390 runs.
 """
 
 from __future__ import annotations
@@ -35,10 +38,11 @@ from typing import Any
 
 from bench.bounds import FLIGHT_PAYLOAD
 from bench.checks import MAX_SEED, check_number
+from bench.companion.decision import MORPHING_MODES, SOLVERS
 from bench.errors import SpecError
 from bench.tomlspec import SpecTable, read_toml
-from bench.trials.spec import FIELD_BOUNDS, TrialSpec, check_spec
-from bench.trials.variants import VARIANTS
+from bench.trials.spec import FIELD_BOUNDS, GAIN_SETS, TrialSpec, check_spec
+from bench.trials.variants import PAPER_VARIANTS, VARIANTS
 from bench.vehicles import load_vehicle
 
 #: unit vectors (body x, y) of the directions a payload may be moved in
@@ -57,14 +61,17 @@ NAME = re.compile(r"[A-Za-z0-9._-]{1,64}")
 
 def run_spec(hover: TrialSpec, key: RunKey) -> TrialSpec:
     """The trial spec of the run ``key`` of a grid whose runs share ``hover``."""
-    return dataclasses.replace(hover, vehicle=key.variant, seed=key.seed, payload_at_m=key.payload_at_m)
+    return dataclasses.replace(
+        hover, vehicle=key.variant, solver=key.solver, gains=key.gains, seed=key.seed, payload_at_m=key.payload_at_m
+    )
 
 
 def spec_digest(spec: TrialSpec) -> str:
     """A short hash of a flight's spec: a finished run is reused only when its flight matches.
 
-    The run's own variant, seed and payload position are left out: they are its key."""
-    shared = {k: v for k, v in spec.to_dict().items() if k not in ("vehicle", "seed", "payload_at_m")}
+    The run's own variant, solver, gains, seed and payload position are left out: they are its key."""
+    own = ("vehicle", "solver", "gains", "seed", "payload_at_m")
+    shared = {k: v for k, v in spec.to_dict().items() if k not in own}
     return hashlib.sha256(json.dumps(shared, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -76,6 +83,8 @@ class RunKey:
     direction: str  # one of DIRECTIONS, or CENTRE at distance 0
     distance_m: float
     seed: int
+    solver: str = "exact"
+    gains: str = "bench"
 
     @property
     def payload_at_m(self) -> tuple[float, float]:
@@ -87,9 +96,11 @@ class RunKey:
 
     @property
     def run_id(self) -> str:
-        """A file name: variant, position in mm, seed (``morphing__x+0150_y+0000__seed2``)."""
+        """A file name: variant, position in mm, seed, then the solver and gains where they are not the
+        defaults (``morphing__x+0150_y+0000__seed2``, ``morphing__x+0150_y+0000__seed2__paper__px4``)."""
         x_mm, y_mm = (round(1000 * v) for v in self.payload_at_m)
-        return f"{self.variant}__x{x_mm:+05d}_y{y_mm:+05d}__seed{self.seed}"
+        extra = "".join(f"__{v}" for v, d in ((self.solver, "exact"), (self.gains, "bench")) if v != d)
+        return f"{self.variant}__x{x_mm:+05d}_y{y_mm:+05d}__seed{self.seed}{extra}"
 
 
 #: the paper grid's hover: 1 kg unknown to the firmware; 35 s at the hover point, the last 15 s measured.
@@ -123,7 +134,9 @@ class HoverGrid:
     name: str = "paper-hover-grid"
     distances_m: tuple[float, ...] = (0.0, 0.05, 0.10, 0.15, 0.20)
     directions: tuple[str, ...] = ("+x", "+y", "diagonal")
-    variants: tuple[str, ...] = ("fixed", "morphing-conventional", "morphing")
+    variants: tuple[str, ...] = PAPER_VARIANTS
+    solvers: tuple[str, ...] = SOLVERS
+    gains: tuple[str, ...] = GAIN_SETS
     seeds: tuple[int, ...] = (0, 1, 2)
     #: the hover every run flies (its payload mass included); a run sets its variant, position and seed
     hover: TrialSpec = PAPER_HOVER
@@ -150,7 +163,18 @@ class HoverGrid:
     def runs(self) -> list[RunKey]:
         """Every run: position by position, seed by seed, the variants side by side (so the runs that
         finish first are comparable, and the slower variants do not all come last)."""
-        return [RunKey(v, c, d, s) for c, d in self.positions() for s in self.seeds for v in self.variants]
+        return [
+            RunKey(v, c, d, s, solver, g)
+            for c, d in self.positions()
+            for s in self.seeds
+            for g in self.gains
+            for v in self.variants
+            for solver in self.solvers_of(v)
+        ]
+
+    def solvers_of(self, variant: str) -> tuple[str, ...]:
+        """The solvers ``variant`` flies: all of the grid's if it morphs, else the first (it never solves)."""
+        return self.solvers if VARIANTS[variant].companion in MORPHING_MODES else self.solvers[:1]
 
 
 def _number_list(t: SpecTable, key: str, default: tuple[float, ...], *, ge: float, le: float) -> tuple[float, ...]:
@@ -244,7 +268,7 @@ def parse_grid(doc: dict[str, Any]) -> HoverGrid:
     if not isinstance(name, str) or not NAME.fullmatch(name):
         raise SpecError(f"name: must be letters, digits, '.', '_' or '-' (a folder name), got {name!r}", field="name")
     payload = SpecTable(doc, "payload", {"mass_kg", "distances_m", "directions"})
-    runs = SpecTable(doc, "runs", {"variants", "seeds"})
+    runs = SpecTable(doc, "runs", {"variants", "solvers", "gains", "seeds"})
     mass_kg = FLIGHT_PAYLOAD.check_mass(
         "payload.mass_kg", payload.table.get("mass_kg", d.hover.payload_mass_kg), error=SpecError
     )
@@ -256,6 +280,8 @@ def parse_grid(doc: dict[str, Any]) -> HoverGrid:
         distances_m=_number_list(payload, "distances_m", d.distances_m, ge=0.0, le=1.0),
         directions=_choice_list(payload, "directions", d.directions, tuple(DIRECTIONS)),
         variants=_choice_list(runs, "variants", d.variants, tuple(VARIANTS)),
+        solvers=_choice_list(runs, "solvers", d.solvers, SOLVERS),
+        gains=_choice_list(runs, "gains", d.gains, GAIN_SETS),
         seeds=_seed_list(runs, "seeds", d.seeds),
         hover=_hover(doc, mass_kg),
         grasp=grasp,

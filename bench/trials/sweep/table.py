@@ -1,7 +1,7 @@
 """The results table: one row per hover run, flattened from the run records, as CSV (and Parquet).
 
 Columns (units in the names; empty where a crashed run has no hold): the key (``run_id``,
-``variant``, ``airframe``, ``controller``, ``direction``, ``distance_m``, ``payload_x_m``,
+``variant``, ``solver``, ``gains``, ``airframe``, ``controller``, ``direction``, ``distance_m``, ``payload_x_m``,
 ``payload_y_m``, ``seed``), the outcome (``outcome``, ``crashed``, ``crashed_at_s``), the hold's
 figures of :func:`bench.trials.summary.hold_summary` (``pos_err_rms_{x,y,z}_m``,
 ``pos_err_rms_3d_m``, ``pos_err_max_{x,y,z}_m``, ``thrust_{1..4}_n``, ``thrust_spread``,
@@ -25,6 +25,8 @@ AXES = ("x", "y", "z")
 COLUMNS: tuple[str, ...] = (
     "run_id",
     "variant",
+    "solver",
+    "gains",
     "airframe",
     "controller",
     "direction",
@@ -61,6 +63,8 @@ def row_of(record: dict[str, Any]) -> dict[str, Any]:
     row.update(
         run_id=record["run_id"],
         variant=key["variant"],
+        solver=key.get("solver", "exact"),
+        gains=key.get("gains", "bench"),
         airframe=record["vehicle"]["airframe"],
         controller=record["vehicle"]["controller"],
         direction=key["direction"],
