@@ -1,7 +1,8 @@
 """The companion's decision logic: samples in, actions and records out, no I/O.
 
 What the paper's Jetson Nano does (§IV): estimate the mass properties in hover (eq 11-14,
-:mod:`bench.companion.estimator`), choose the optimal morphology for the estimated payload, move the
+:mod:`bench.companion.estimator`; or, with ``estimator="dynamic"``, from the whole rigid-body balance
+in any flight, :mod:`bench.companion.dynamic_estimator`), choose the optimal morphology for the estimated payload, move the
 arms there, and keep the flight controller's model (``MQ_ARMn_DEG``, ``MQ_MASS``, ``MQ_COG_X/Y``,
 ``MQ_J**``: eq 13 at the measured angles) equal to the vehicle that is really there.
 
@@ -40,6 +41,7 @@ from typing import Literal
 
 import numpy as np
 
+from bench.companion.dynamic_estimator import DynamicEstimator, DynamicGates
 from bench.companion.estimator import Gates, HoverEstimator, WindowEstimate
 from bench.companion.samples import ArmsSample
 from bench.devices.vehicle.flight_sample import FlightSample
@@ -56,6 +58,10 @@ MODES: tuple[Mode, ...] = ("adaptive", "morph", "estimate-only", "fixed")
 MORPHING_MODES: tuple[Mode, ...] = ("adaptive", "morph")
 Solver = Literal["exact", "paper"]
 SOLVERS: tuple[Solver, ...] = ("exact", "paper")
+#: ``hover``: eq (11)-(14) over gated hover samples; ``dynamic``: the whole rigid-body balance
+#: (:mod:`bench.companion.dynamic_estimator`), in the climb, a rocking hold and while the arms move
+EstimatorKind = Literal["hover", "dynamic"]
+ESTIMATORS: tuple[EstimatorKind, ...] = ("hover", "dynamic")
 
 
 @dataclass(frozen=True)
@@ -145,18 +151,25 @@ class Companion:
         mode: Mode = "adaptive",
         *,
         solver: Solver = "exact",
+        estimator: EstimatorKind = "hover",
         gates: Gates = Gates(),
+        dynamic_gates: DynamicGates = DynamicGates(),
         policy: Policy = Policy(),
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
         if solver not in SOLVERS:
             raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, got {solver!r}")
+        if estimator not in ESTIMATORS:
+            raise ValueError(f"estimator must be one of {', '.join(ESTIMATORS)}, got {estimator!r}")
         self.spec = spec
         self.mode: Mode = mode
         self.solver: Solver = solver
         self.policy = policy
-        self.estimator = HoverEstimator(spec, gates)
+        self.estimator_kind: EstimatorKind = estimator
+        self.estimator: HoverEstimator | DynamicEstimator = (
+            HoverEstimator(spec, gates) if estimator == "hover" else DynamicEstimator(spec, dynamic_gates)
+        )
         self.theta_meas_rad: tuple[float, ...] = tuple(float(t) for t in X_CONFIG_RAD)
         self.goal_rad: tuple[float, ...] | None = None
         self.moving = False
@@ -291,7 +304,8 @@ class Companion:
         self._result = result
         self.goal_rad = goal
         self._arrived_pending = True
-        self.estimator.reset()
+        if self.estimator_kind == "hover":  # eq (11)-(14) need still arms; the whole balance does not
+            self.estimator.reset()
         out.move_rad = goal
         out.decision = self._record(now_s, True, reason, result, saving_w)
 

@@ -87,7 +87,12 @@ def fly_lockstep(
     """
     sim = build_sim(sim_spec_for(spec, params=params, noise=noise, links=()))
     vehicle = sim.vehicle
-    companion = Companion(load_vehicle(), spec.variant.companion, solver=spec.solver)  # type: ignore[arg-type]
+    companion = Companion(
+        load_vehicle(),
+        spec.variant.companion,
+        solver=spec.solver,  # type: ignore[arg-type]  # checked by check_spec
+        estimator=spec.estimator,  # type: ignore[arg-type]
+    )
     f = Flight(spec, clock=lambda: vehicle.time_s)
     t0_ns = time.time_ns()
     with _recorder(record, {"trial": spec.kind, "runner": "lockstep", **spec.to_dict()}) as rec:

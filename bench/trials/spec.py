@@ -6,7 +6,7 @@
 
 Top-level keys: ``kind`` (``hover`` | ``grasp``), ``vehicle`` (``morphing`` | ``morphing-conventional``
 | ``fixed`` | ``morphing-at-x``, :mod:`bench.trials.variants`), ``solver`` (the companion's: ``exact`` |
-``paper``, eq 10 in the loop), ``gains`` (the firmware's rate-loop gain set: ``bench`` | ``px4``),
+``paper``, eq 10 in the loop), ``estimator`` (``hover`` | ``dynamic``), ``gains`` (the firmware's rate-loop gain set: ``bench`` | ``px4``),
 ``seed``; tables ``[payload]`` (mounted from the start:
 ``mass_kg``, ``at_m = [x, y]`` body frame), ``[flight]`` (``takeoff_alt_m``, ``hover_s``,
 ``waypoints_ned_m`` = a list of [north, east, down] visited before the hold), ``[grasp]`` (the
@@ -28,7 +28,7 @@ from typing import Any
 
 from bench.bounds import FLIGHT_PAYLOAD
 from bench.checks import MAX_SEED, check_int, check_number
-from bench.companion.decision import SOLVERS
+from bench.companion.decision import ESTIMATORS, SOLVERS
 from bench.errors import SpecError
 from bench.sim.build import DEFAULT_LINKS, SimSpec, sim_spec
 from bench.tomlspec import read_toml
@@ -47,6 +47,8 @@ class TrialSpec:
     vehicle: str = "morphing"
     #: the companion's morphology solver: ``exact`` or ``paper`` (eq 10, a few steps per estimate)
     solver: str = "exact"
+    #: the companion's estimator: ``hover`` (eq 11-14, steady hover only) or ``dynamic`` (whole balance)
+    estimator: str = "hover"
     #: the simulated firmware's rate-loop gain set (``bench.sim.vehicle.gain_sets``)
     gains: str = "bench"
     seed: int = 1
@@ -78,7 +80,7 @@ class TrialSpec:
         return dataclasses.asdict(self)
 
 
-_TOP = {"kind", "vehicle", "solver", "gains", "seed", "payload", "flight", "grasp", "limits"}
+_TOP = {"kind", "vehicle", "solver", "estimator", "gains", "seed", "payload", "flight", "grasp", "limits"}
 _TABLES: dict[str, set[str]] = {
     "payload": {"mass_kg", "at_m"},
     "flight": {"takeoff_alt_m", "hover_s", "waypoints_ned_m", "settle_hold_s"},
@@ -122,7 +124,7 @@ def parse_trial_spec(data: dict[str, Any], *, kind: str | None = None) -> TrialS
         raise SpecError(f"kind: must be one of {', '.join(KINDS)}, got {values['kind']!r}", field="kind")
     if "vehicle" in data:
         values["vehicle"] = variant(str(data["vehicle"])).name
-    for key in ("solver", "gains"):
+    for key in ("solver", "estimator", "gains"):
         if key in data:
             values[key] = data[key]
     if "seed" in data:
@@ -159,6 +161,8 @@ def check_spec(spec: TrialSpec) -> TrialSpec:
     variant(spec.vehicle)
     if spec.solver not in SOLVERS:
         raise SpecError(f"solver: must be one of {', '.join(SOLVERS)}, got {spec.solver!r}", field="solver")
+    if spec.estimator not in ESTIMATORS:
+        raise SpecError(f"estimator: must be one of {', '.join(ESTIMATORS)}, got {spec.estimator!r}", field="estimator")
     if spec.gains not in GAIN_SETS:
         raise SpecError(f"gains: must be one of {', '.join(GAIN_SETS)}, got {spec.gains!r}", field="gains")
     if spec.kind not in KINDS:
