@@ -12,10 +12,15 @@ only the :class:`ControlModel` they use:
 
 Position setpoints pass through a reference generator that respects the PX4 speed and
 acceleration limits (``MPC_*``); the position PID (eq 15) tracks that reference.
+
+The rate loop's gains are firmware parameters with PX4's names (``MC_ROLLRATE_P`` ...,
+:func:`gains_from_params`, mapped by the airframe scale of :mod:`bench.sim.vehicle.gain_sets`);
+the other loops' gains are the bench's :class:`Gains`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -39,6 +44,13 @@ from bench.model.control import (
 from bench.model.geometry import X_CONFIG_RAD, rotor_positions_body_m
 from bench.model.mass import mass_properties
 from bench.model.vehicle import VehicleSpec
+from bench.sim.vehicle.gain_sets import (
+    BENCH_RATE_INT_LIMIT_RAD_S2,
+    BENCH_RATE_KD,
+    BENCH_RATE_KI_1_S2,
+    BENCH_RATE_KP_1_S,
+    rate_gains,
+)
 from bench.sim.vehicle.hover_thrust import HoverThrustEstimator
 
 #: loop periods in 1 kHz ticks
@@ -69,17 +81,29 @@ class Gains:
     pos_int_limit_m_s2: Vec3 = (3.0, 3.0, 6.0)
     att_k_1_s: Vec3 = (7.0, 7.0, 3.0)
     rate_max_rad_s: Vec3 = (3.8, 3.8, 2.0)
-    rate_kp_1_s: Vec3 = (25.0, 25.0, 10.0)
+    #: the rate loop's four are the ``bench`` gain set (bench.sim.vehicle.gain_sets); in flight
+    #: they come from the MC_* parameters (:func:`gains_from_params`)
+    rate_kp_1_s: Vec3 = BENCH_RATE_KP_1_S
     #: roll/pitch: the integral must build the torque of an unmodelled offset payload before the
     #: vehicle tips on its feet at takeoff (1 kg at 0.15 m: 50 tipped one seed in four past 60 deg,
     #: 150 keeps every seed under 26 deg); the PI zero moves from 2 to 6 rad/s, ~10 deg of margin
-    rate_ki_1_s2: Vec3 = (150.0, 150.0, 10.0)
-    rate_kd: Vec3 = (0.3, 0.3, 0.0)
+    rate_ki_1_s2: Vec3 = BENCH_RATE_KI_1_S2
+    rate_kd: Vec3 = BENCH_RATE_KD
     #: limit of the rate integral's angular acceleration (rad/s^2)
-    rate_int_limit_rad_s2: Vec3 = (150.0, 150.0, 40.0)
+    rate_int_limit_rad_s2: Vec3 = BENCH_RATE_INT_LIMIT_RAD_S2
     rate_d_cutoff_hz: float = 30.0
     #: minimum upward force, as a fraction of the model weight, so the attitude stays defined
     min_thrust_fraction: float = 0.1
+
+
+def gains_from_params(params: Mapping[str, float], scale: Vec3, base: Gains = Gains()) -> Gains:
+    """``base`` with the rate loop's gains from the MC_* parameters and the airframe scale S.
+
+    kp = S K P, ki = S K I, kd = S K D, integral limit = S INT_LIM (gain_sets; PX4's
+    MulticopterRateControl::parameters_updated multiplies P, I and D by K, not the limit).
+    """
+    kp, ki, kd, lim = rate_gains(params, scale)
+    return dataclasses.replace(base, rate_kp_1_s=kp, rate_ki_1_s2=ki, rate_kd=kd, rate_int_limit_rad_s2=lim)
 
 
 @dataclass(frozen=True)
@@ -261,12 +285,10 @@ class FlightController:
         self._model = model
         self._f_max_n = min(model.thrust_full_n)
         self.limits = limits
-        self.gains = gains
         self.g = gravity_m_s2
         self.dt_s = dt_s
+        self.gains = gains
         self.reference = Reference()
-        tau_d = 1.0 / (2.0 * math.pi * gains.rate_d_cutoff_hz)
-        self._d_alpha = dt_s / (dt_s + tau_d)
         self.frozen = True
         #: PX4's hover-thrust estimator (MPC_USE_HTE); off: eq (15) uses the model's mass
         self.hte = HoverThrustEstimator(model.mass_kg, dt_s * POSITION_EVERY)
@@ -296,6 +318,22 @@ class FlightController:
             self.hte.reset(model.mass_kg)  # a new MQ_MASS: start the hover estimate there
         self._model = model
         self._f_max_n = min(model.thrust_full_n)
+
+    @property
+    def gains(self) -> Gains:
+        """The gains in use; assigning new ones takes effect at the next tick.
+
+        As PX4's rate controller on a parameter update (RateControl::setPidGains), the integrators
+        keep their state: the integral is a sum of ki e dt, so a new ki changes only what is added
+        from now on, and a new limit clamps it at the next integration in the air.
+        """
+        return self._gains
+
+    @gains.setter
+    def gains(self, gains: Gains) -> None:
+        self._gains = gains
+        tau_d = 1.0 / (2.0 * math.pi * gains.rate_d_cutoff_hz)
+        self._d_alpha = self.dt_s / (self.dt_s + tau_d)
 
     @property
     def hover_mass_kg(self) -> float:

@@ -20,6 +20,16 @@ Derived rule (a modified firmware recomputing its geometry): setting any ``MQ_AR
 ``MQ_COG_X/Y`` rewrites all ``CA_ROTORn_PX/PY`` from eq (1) minus the CoG. Setting a
 ``CA_ROTORn_P*`` directly overrides that until the next ``MQ_ARM``/``MQ_COG`` change: the
 allocation (eq 22) always reads ``CA_ROTORn_PX/PY``.
+
+Rate-loop gains, PX4's own names, ranges and units (PX4-Autopilot
+``src/modules/mc_rate_control/mc_rate_control_params.c``): ``MC_ROLLRATE_P/I/D/K``,
+``MC_PITCHRATE_P/I/D/K``, ``MC_YAWRATE_P/I/D/K`` (normalized torque per rad/s, per rad, per
+rad/s^2; K the ideal-form multiplier of P, I and D) and ``MC_RR_INT_LIM``/``MC_PR_INT_LIM``/
+``MC_YR_INT_LIM`` (normalized torque). The bench maps them to its angular-acceleration gains with
+one airframe scale per axis, 763.955 rad/s^2 (roll, pitch) and 58.198 rad/s^2 (yaw) per unit of
+normalized torque: :mod:`bench.sim.vehicle.gain_sets` derives it. Their defaults are the ``bench``
+gain set (the flight controller's :class:`~bench.sim.vehicle.flight_controller.Gains`); a range
+without an upper end is PX4's (no ``@max``).
 """
 
 from __future__ import annotations
@@ -35,6 +45,7 @@ from bench.errors import ParamError
 from bench.model.geometry import X_CONFIG_RAD, rotor_positions_body_m
 from bench.model.mass import mass_properties
 from bench.model.vehicle import VehicleSpec
+from bench.sim.vehicle.gain_sets import gain_set
 from bench.vehicles import load_vehicle
 
 
@@ -95,7 +106,35 @@ def param_table(spec: VehicleSpec) -> dict[str, ParamDef]:
             "BAT_CRIT_THR": ParamDef(0.07, 0.05, 0.25),  # remaining fraction: land; arming denied
         }
     )
+    t.update(_rate_gain_defs(spec))
     return t
+
+
+#: PX4's range of each rate-loop parameter (mc_rate_control_params.c; inf: PX4 gives no @max)
+_RATE_RANGES: Mapping[str, tuple[float, float]] = MappingProxyType(
+    {
+        "MC_ROLLRATE_P": (0.01, 0.5),
+        "MC_ROLLRATE_I": (0.0, math.inf),
+        "MC_ROLLRATE_D": (0.0, 0.01),
+        "MC_ROLLRATE_K": (0.01, 5.0),
+        "MC_RR_INT_LIM": (0.0, math.inf),
+        "MC_PITCHRATE_P": (0.01, 0.6),
+        "MC_PITCHRATE_I": (0.0, math.inf),
+        "MC_PITCHRATE_D": (0.0, math.inf),
+        "MC_PITCHRATE_K": (0.01, 5.0),
+        "MC_PR_INT_LIM": (0.0, math.inf),
+        "MC_YAWRATE_P": (0.0, 0.6),
+        "MC_YAWRATE_I": (0.0, math.inf),
+        "MC_YAWRATE_D": (0.0, math.inf),
+        "MC_YAWRATE_K": (0.01, 5.0),
+        "MC_YR_INT_LIM": (0.0, math.inf),
+    }
+)
+
+
+def _rate_gain_defs(spec: VehicleSpec) -> dict[str, ParamDef]:
+    """The MC_* rate-loop parameters: PX4's ranges, the ``bench`` gain set as defaults."""
+    return {name: ParamDef(value, *_RATE_RANGES[name]) for name, value in gain_set("bench", spec).items()}
 
 
 #: parameters of the reference vehicle (``bench/vehicles/paper.toml``)
@@ -159,6 +198,8 @@ class ParamStore:
             return f"not a number: {value!r}"
         if not math.isfinite(v):
             return f"must be finite, got {v}"
+        if d.max == math.inf and v < d.min:
+            return f"{v:g} below the minimum {d.min:g}"
         if not d.min <= v <= d.max:
             return f"{v:g} outside [{d.min:g}, {d.max:g}]"
         if d.is_int and v != round(v):

@@ -50,8 +50,10 @@ from bench.sim.vehicle.flight_controller import (
     FlightController,
     Limits,
     control_model,
+    gains_from_params,
     output_scale,
 )
+from bench.sim.vehicle.gain_sets import airframe_rate_scale
 from bench.sim.vehicle.land_detector import LandDetector
 from bench.sim.vehicle.noise import NoiseSpec, SensorNoise
 from bench.sim.vehicle.param_defs import ParamStore
@@ -139,8 +141,14 @@ class SimVehicle:
         self.commander = Commander(self._params.view, home_ned_m=self.body.pos_ned_m)
         self._battery = Battery(self.spec)
         params = self._params.view
+        #: S per axis: the MC_* rate parameters (PX4's normalized torque) -> rad/s^2 (gain_sets)
+        self.rate_scale = airframe_rate_scale(self.spec)
         self.fc = FlightController(
-            control_model(self.spec, params), Limits.from_params(params), gravity_m_s2=self.spec.gravity_m_s2, dt_s=DT_S
+            control_model(self.spec, params),
+            Limits.from_params(params),
+            gravity_m_s2=self.spec.gravity_m_s2,
+            dt_s=DT_S,
+            gains=gains_from_params(params, self.rate_scale),
         )
         self.fc.use_hte = int(params["MPC_USE_HTE"]) == 1
         self._out_scale = output_scale(self.fc.model, rotor.max_thrust_n)
@@ -332,7 +340,7 @@ class SimVehicle:
             return self._params.get(name)
 
     def set_param(self, name: str, value: float) -> bool:
-        """Set a parameter; applies at once (the controller rebuilds its model and A).
+        """Set a parameter; applies at once (the controller rebuilds its model and A, its rate gains).
 
         False for an unknown name or an out-of-range value. A model that cannot be built (inertia
         not positive definite, singular geometry) keeps the previous one and queues a warning.
@@ -440,6 +448,8 @@ class SimVehicle:
 
     def _apply_params(self) -> None:
         self.fc.limits = Limits.from_params(self._params.view)
+        # PX4's mc_rate_control on parameter_update: new gains at once, the integrators kept
+        self.fc.gains = gains_from_params(self._params.view, self.rate_scale, self.fc.gains)
         self.fc.use_hte = int(self._params.view["MPC_USE_HTE"]) == 1
         try:
             model = control_model(self.spec, self._params.view)
