@@ -243,6 +243,7 @@ def _sim_spec(cs: ConnectionString) -> SimSpec:
             speed=cs.float_option("speed", 1.0),
             seed=cs.int_option("seed", 0, ge=0, le=MAX_SEED),
             noise=cs.int_option("noise", 1, ge=0, le=1) == 1,
+            gains=cs.option("gains", "bench") or "bench",
             links=(),
         )
     except BadConnectionString:

@@ -54,6 +54,13 @@ def sim(
         Path | None, typer.Option("--params", help="a .params file over firmware_params/morphing_quad.params")
     ] = None,
     noise: Annotated[bool, typer.Option(help="sensor noise and gusts")] = True,
+    gains: Annotated[
+        str,
+        typer.Option(
+            help="rate-loop gain set written into the MC_* parameters: bench (the firmware's defaults) or "
+            "px4 (PX4's published defaults); --params wins for the names it sets"
+        ),
+    ] = "bench",
     record: Annotated[
         Path | None, typer.Option(help="record MAVLink commands, acks, parameters and text to this MCAP file")
     ] = None,
@@ -86,6 +93,7 @@ def sim(
         seed=seed,
         params=params,
         noise=noise,
+        gains=gains,
         links=() if lockstep is not None else (mavlink or DEFAULT_LINKS),
         label=_flag,
     )
@@ -95,6 +103,9 @@ def sim(
                 "--lockstep runs without the wall clock: it takes no --mavlink, --dxl-link or --stand-link",
                 field="lockstep",
             )
+        if spec.gains != "bench":
+            # the lockstep trial builds its bench from the trial spec (bench.trials), which has no gain set yet
+            raise UserError("--lockstep flies the bench gains only: it takes no --gains", field="gains")
         _run_lockstep(spec, lockstep, record)
         return
 
@@ -116,7 +127,7 @@ def sim(
             devices = "".join(f" {link}" for link in sitl.device_links)
             typer.echo(
                 f"sim ready: mavlink {links}{devices} vehicle={vehicle} "
-                f"controller={controller or 'MQ_CTRL_MODE'} speed={speed:g} seed={seed}"
+                f"controller={controller or 'MQ_CTRL_MODE'} gains={gains} speed={speed:g} seed={seed}"
             )
             stats = sitl.run()
         finally:

@@ -14,6 +14,11 @@ firmware parameters and, when the spec has MAVLink links, the real-time runner b
 (:class:`bench.sim.sitl.Sitl`). Everything that wants a simulated vehicle calls these two: the CLI's
 ``bench sim``, the rig's ``sim://``, the trials (MAVSDK, lockstep and the sweep alike) and the service.
 
+Rate-loop gains: ``gains`` names a set of :mod:`bench.sim.vehicle.gain_sets` (``bench``, the
+firmware's defaults, or ``px4``, PX4's published defaults) written into the firmware's ``MC_*``
+parameters at boot. A ``params`` file wins for the names it sets: it is the vehicle's parameter
+memory, applied over the set as a .params file loaded into a Pixhawk would be.
+
 The firmware personality is ``modified``: the PX4 with the ``MQ_*`` parameters of
 ``firmware_params/README.md`` (mass, CoG, inertia and arm angles taken in flight).
 """
@@ -41,6 +46,7 @@ if TYPE_CHECKING:
 Airframe = Literal["morphing", "fixed"]
 Controller = Literal["adaptive", "conventional"]
 Firmware = Literal["modified"]
+GainSet = Literal["bench", "px4"]
 #: PX4 SITL's default links: offboard API (MAVSDK) on 14540, ground station on 14550
 DEFAULT_LINKS = ("udpout://127.0.0.1:14540", "udpout://127.0.0.1:14550")
 #: the options :func:`sim_spec` takes (``bench sim`` flags and ``sim://`` keys use these names)
@@ -55,6 +61,7 @@ OPTIONS = (
     "seed",
     "speed",
     "noise",
+    "gains",
     "params",
     "links",
 )
@@ -78,6 +85,8 @@ class SimSpec:
     #: simulated seconds per wall second (real time only)
     speed: float
     noise: bool
+    #: the rate-loop gain set written into the MC_* parameters (a ``params_file`` wins over it)
+    gains: GainSet
     #: a ``.params`` file over the firmware's defaults (its parameter memory)
     params_file: Path | None
     #: MAVLink endpoints (``udpout://`` / ``udpin://``); none: no real-time runner (lockstep)
@@ -119,6 +128,7 @@ def sim_spec(
     seed: int = 0,
     speed: float = 1.0,
     noise: bool = True,
+    gains: str = "bench",
     params: Path | None = None,
     links: Sequence[str] = DEFAULT_LINKS,
     label: Callable[[str], str] = lambda name: name,
@@ -134,6 +144,7 @@ def sim_spec(
     pickup = _payload(label, "pickup", pickup_mass, pickup_at)
     check_int(label("seed"), seed, ge=0, le=MAX_SEED)
     check_number(label("speed"), speed, ge=MIN_SPEED, le=MAX_SPEED)
+    gain_set = _choice(label("gains"), gains, get_args(GainSet))
     addresses = _links(links)
     return SimSpec(
         airframe=airframe,  # type: ignore[arg-type]  # checked against the Literal above
@@ -144,6 +155,7 @@ def sim_spec(
         seed=int(seed),
         speed=float(speed),
         noise=bool(noise),
+        gains=gain_set,  # type: ignore[arg-type]
         params_file=params,
         links=addresses,
     )
@@ -168,12 +180,14 @@ def build_sim(spec: SimSpec, *, devices: Sequence[SimDevice] = (), recorder: Fra
     ``devices`` (a Dynamixel bus, a stand, a snapshot recorder) are served beside the autopilot and
     ``recorder`` gets its MAVLink frames; both need links. Raises UserError (a bad parameter file).
     """
+    from bench.sim.vehicle.gain_sets import gain_set
     from bench.sim.vehicle.param_defs import DEFAULT_PARAMS
     from bench.sim.vehicle.vehicle import SimVehicle
+    from bench.vehicles import load_vehicle
 
     if (devices or recorder is not None) and not spec.links:
         raise UserError("simulated devices and the MAVLink recorder need at least one MAVLink link", field="links")
-    table, unused = ParamTable.load(FIRMWARE_PARAMS, spec.params_file)
+    table, unused = ParamTable.load(FIRMWARE_PARAMS, spec.params_file, under=gain_set(spec.gains, load_vehicle()))
     vehicle = SimVehicle(
         params={k: v for k, v in table.values().items() if k in DEFAULT_PARAMS},
         vehicle=spec.airframe,

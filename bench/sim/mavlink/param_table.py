@@ -9,7 +9,7 @@ keeps alphabetical as PX4 does.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 from bench import shipped
@@ -35,14 +35,22 @@ class ParamTable:
 
     @classmethod
     def load(
-        cls, path: str | Path = FIRMWARE_PARAMS, overlay: str | Path | None = None
+        cls,
+        path: str | Path = FIRMWARE_PARAMS,
+        overlay: str | Path | None = None,
+        *,
+        under: Mapping[str, float] | None = None,
     ) -> tuple[ParamTable, list[str]]:
         """The table of ``path`` with ``overlay``'s values on top; also the overlay's names new to ``path``.
 
-        An overlay name the base file lacks is appended (served, like any parameter); an overlay
-        row whose type differs from the base raises :class:`ParamError`.
+        ``under`` (e.g. a gain set) replaces values of ``path`` before the overlay, so the overlay
+        wins for the names it sets; its names must be in ``path`` (:class:`ParamError`). An
+        overlay name the base file lacks is appended (served, like any parameter); an overlay row
+        whose type differs from the base raises :class:`ParamError`.
         """
         table = cls(read_params(path))
+        for name, value in (under or {}).items():
+            table.set(name, value)
         added: list[str] = []
         if overlay is not None:
             for entry in read_params(overlay):

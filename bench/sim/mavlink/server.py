@@ -363,7 +363,8 @@ class MavlinkServer:
         if not param_codec.is_valid_value(value, entry.type) or (
             name in self.vehicle.params and not self.vehicle.set_param(name, value)
         ):
-            self.statustext(M.MAV_SEVERITY_WARNING, f"param {name}: value {value:g} rejected (invalid or out of range)")
+            why = self.vehicle.why_invalid(name, value) if name in self.vehicle.params else None
+            self.statustext(M.MAV_SEVERITY_WARNING, f"param {name} rejected: {why or f'{value:g} is invalid'}")
             self._send(link, self._param_value_of(entry, index))
             return
         self.stats.param_sets += 1

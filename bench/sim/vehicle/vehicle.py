@@ -351,6 +351,11 @@ class SimVehicle:
             self._apply_params()
             return True
 
+    def why_invalid(self, name: str, value: float) -> str | None:
+        """Why :meth:`set_param` would refuse ``value`` for ``name`` (e.g. its range), or None."""
+        with self._lock:
+            return self._params.why_invalid(name, value)
+
     # --- reading ----------------------------------------------------------------------------------
     def pop_events(self) -> list[tuple[int, str]]:
         """(MAV_SEVERITY, text) events since the last call: modes, failsafes, denials, crash."""
