@@ -103,9 +103,6 @@ def sim(
                 "--lockstep runs without the wall clock: it takes no --mavlink, --dxl-link or --stand-link",
                 field="lockstep",
             )
-        if spec.gains != "bench":
-            # the lockstep trial builds its bench from the trial spec (bench.trials), which has no gain set yet
-            raise UserError("--lockstep flies the bench gains only: it takes no --gains", field="gains")
         _run_lockstep(spec, lockstep, record)
         return
 

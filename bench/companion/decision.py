@@ -1,10 +1,10 @@
 """The companion's decision logic: samples in, actions and records out, no I/O.
 
-What the paper's Jetson Nano does (§IV): estimate the mass properties in hover (eq 11-14,
+What the paper's Jetson Nano does (§IV): estimate the mass properties (in hover by eq 11-14,
 :mod:`bench.companion.estimator`; or, with ``estimator="dynamic"``, from the whole rigid-body balance
-in any flight, :mod:`bench.companion.dynamic_estimator`), choose the optimal morphology for the estimated payload, move the
-arms there, and keep the flight controller's model (``MQ_ARMn_DEG``, ``MQ_MASS``, ``MQ_COG_X/Y``,
-``MQ_J**``: eq 13 at the measured angles) equal to the vehicle that is really there.
+in any flight, :mod:`bench.companion.dynamic_estimator`), choose the optimal morphology for the
+estimated payload, move the arms there, and keep the flight controller's model (``MQ_ARMn_DEG``,
+``MQ_MASS``, ``MQ_COG_X/Y``, ``MQ_J**``: eq 13 at the measured angles) equal to the vehicle that is really there.
 
 The morphology comes from one of two solvers (``solver``): ``exact``, the bench's exact
 lexicographic solver (eta first, then C) warm-started from the previous answer, or ``paper``, eq (10)
@@ -151,7 +151,7 @@ class Companion:
         mode: Mode = "adaptive",
         *,
         solver: Solver = "exact",
-        estimator: EstimatorKind = "hover",
+        estimator: EstimatorKind = "dynamic",
         gates: Gates = Gates(),
         dynamic_gates: DynamicGates = DynamicGates(),
         policy: Policy = Policy(),

@@ -17,7 +17,8 @@ from bench.checks import MAX_SEED
 from bench.companion.decision import SOLVERS
 from bench.service.jobs import job_of_recording
 from bench.service.store import STATES
-from bench.trials.spec import FIELD_BOUNDS, GAIN_SETS
+from bench.sim.vehicle.gain_sets import GAIN_SETS
+from bench.trials.spec import FIELD_BOUNDS
 from bench.trials.variants import VARIANTS
 
 if TYPE_CHECKING:

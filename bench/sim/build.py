@@ -46,7 +46,7 @@ if TYPE_CHECKING:
 Airframe = Literal["morphing", "fixed"]
 Controller = Literal["adaptive", "conventional"]
 Firmware = Literal["modified"]
-GainSet = Literal["bench", "px4"]
+GainSet = Literal["bench", "bench-i50", "px4"]
 #: PX4 SITL's default links: offboard API (MAVSDK) on 14540, ground station on 14550
 DEFAULT_LINKS = ("udpout://127.0.0.1:14540", "udpout://127.0.0.1:14550")
 #: the options :func:`sim_spec` takes (``bench sim`` flags and ``sim://`` keys use these names)

@@ -6,8 +6,8 @@
 
 Top-level keys: ``kind`` (``hover`` | ``grasp``), ``vehicle`` (``morphing`` | ``morphing-conventional``
 | ``fixed`` | ``morphing-at-x``, :mod:`bench.trials.variants`), ``solver`` (the companion's: ``exact`` |
-``paper``, eq 10 in the loop), ``estimator`` (``hover`` | ``dynamic``), ``gains`` (the firmware's rate-loop gain set: ``bench`` | ``px4``),
-``seed``; tables ``[payload]`` (mounted from the start:
+``paper``, eq 10 in the loop), ``estimator`` (``hover`` | ``dynamic``), ``gains`` (the firmware's
+rate-loop gain set: ``bench`` | ``bench-i50`` | ``px4``), ``seed``; tables ``[payload]`` (mounted from the start:
 ``mass_kg``, ``at_m = [x, y]`` body frame), ``[flight]`` (``takeoff_alt_m``, ``hover_s``,
 ``waypoints_ned_m`` = a list of [north, east, down] visited before the hold), ``[grasp]`` (the
 object within reach and the gripper events: ``mass_kg``, ``at_m``, ``settle_s`` before the grab,
@@ -31,12 +31,11 @@ from bench.checks import MAX_SEED, check_int, check_number
 from bench.companion.decision import ESTIMATORS, SOLVERS
 from bench.errors import SpecError
 from bench.sim.build import DEFAULT_LINKS, SimSpec, sim_spec
+from bench.sim.vehicle.gain_sets import GAIN_SETS
 from bench.tomlspec import read_toml
 from bench.trials.variants import VARIANTS, Variant, variant
 
 KINDS = ("hover", "grasp")
-#: the simulated firmware's rate-loop gain sets (``bench.sim.vehicle.gain_sets``)
-GAIN_SETS = ("bench", "px4")
 
 
 @dataclass(frozen=True)
@@ -48,7 +47,7 @@ class TrialSpec:
     #: the companion's morphology solver: ``exact`` or ``paper`` (eq 10, a few steps per estimate)
     solver: str = "exact"
     #: the companion's estimator: ``hover`` (eq 11-14, steady hover only) or ``dynamic`` (whole balance)
-    estimator: str = "hover"
+    estimator: str = "dynamic"
     #: the simulated firmware's rate-loop gain set (``bench.sim.vehicle.gain_sets``)
     gains: str = "bench"
     seed: int = 1
@@ -247,6 +246,7 @@ def sim_spec_for(
         pickup_mass=spec.pickup_mass_kg if spec.kind == "grasp" else 0.0,
         pickup_at=spec.pickup_at_m,
         seed=spec.seed,
+        gains=spec.gains,
         noise=noise,
         params=params,
         links=links,
@@ -271,6 +271,7 @@ def lockstep_hover_spec(sim: SimSpec, hover_s: float) -> TrialSpec:
             seed=sim.seed,
             payload_mass_kg=payload.mass_kg if payload else 0.0,
             payload_at_m=payload.pos_body_m if payload else (0.0, 0.0),
+            gains=sim.gains,
             hover_s=float(hover_s),
             settle_hold_s=float(hover_s) / 2,
         )

@@ -19,7 +19,7 @@ def _run(*args: str) -> subprocess.CompletedProcess[str]:
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--mode", "wrong"], "--mode must be one of adaptive, estimate-only, fixed"),
+        (["--mode", "wrong"], "--mode must be one of adaptive, morph, estimate-only, fixed"),
         (["--mode", "fixed", "--arms", "serial:///tmp/x"], "--mode fixed has no arm servos"),
         (["--mode", "adaptive"], "--mode adaptive needs the arm servos"),
         (["--arms", "serial:///nonexistent/dir/dxl"], "cannot open /nonexistent/dir/dxl"),

@@ -74,6 +74,16 @@ def test_px4_set_is_pxs_defaults_through_the_airframe_scale():
     assert gains.att_k_1_s == Gains().att_k_1_s and gains.pos_kp_1_s2 == Gains().pos_kp_1_s2
 
 
+def test_the_bench_i50_set_is_the_bench_with_the_earlier_roll_and_pitch_integral():
+    early = build_sim(sim_spec(links=(), gains="bench-i50")).vehicle.fc.gains
+    assert early.rate_ki_1_s2 == (50.0, 50.0, 10.0)  # 50 rad/s^2 per rad/s, the value before the retune
+    assert (early.rate_kp_1_s, early.rate_kd, early.rate_int_limit_rad_s2) == (
+        Gains().rate_kp_1_s,
+        Gains().rate_kd,
+        Gains().rate_int_limit_rad_s2,
+    )
+
+
 def test_a_params_file_wins_over_the_gain_set_for_the_names_it_sets(tmp_path):
     f = tmp_path / "tuned.params"
     f.write_text("1\t1\tMC_ROLLRATE_P\t0.1\t9\n1\t1\tMC_ROLLRATE_K\t2.0\t9\n")
@@ -135,7 +145,7 @@ def test_bad_values_are_refused_with_one_line_naming_the_parameter(tmp_path, nam
 
 def test_the_gain_set_is_an_option_of_the_spec_the_cli_and_sim_urls():
     assert "gains" in OPTIONS
-    with pytest.raises(UserError, match="gains must be one of bench, px4, got 'nope'") as err:
+    with pytest.raises(UserError, match="gains must be one of bench, bench-i50, px4, got 'nope'") as err:
         sim_spec(gains="nope")
     assert err.value.field == "gains"
     with pytest.raises(UserError, match="--gains") as err:
@@ -184,11 +194,8 @@ def test_takeoff_with_1_kg_at_20_cm_bench_integral_holds_50_tips_px4_holds_flatt
     assert crashed is None and px4_tilt < 15.0
 
 
-def test_bench_sim_gains_flag_refuses_an_unknown_set_and_lockstep_in_one_line():
-    for args, fragment in (
-        (["--gains", "nope"], "error: --gains must be one of bench, px4, got 'nope'"),
-        (["--lockstep", "1", "--gains", "px4"], "error: --lockstep flies the bench gains only: it takes no --gains"),
-    ):
+def test_bench_sim_gains_flag_refuses_an_unknown_set_in_one_line():
+    for args, fragment in ((["--gains", "nope"], "error: --gains must be one of bench, bench-i50, px4, got 'nope'"),):
         run = subprocess.run(
             [sys.executable, "-m", "bench.cli", "sim", *args], capture_output=True, text=True, timeout=60
         )

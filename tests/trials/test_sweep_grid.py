@@ -23,10 +23,10 @@ def test_the_shipped_spec_is_the_papers_grid_and_the_default() -> None:
     assert len(positions) == 1 + 4 * 3
     # the paper's three vehicles; the two that morph fly both solvers; every one both gain sets
     assert grid.variants == ("fixed", "morphing-conventional", "morphing")
-    assert len(grid.runs()) == 13 * 3 * (1 + 2 + 2) * 2 == 390
-    assert len({k.run_id for k in grid.runs()}) == 390
+    assert len(grid.runs()) == 13 * 3 * (1 + 2 + 2) * 3 == 585
+    assert len({k.run_id for k in grid.runs()}) == 585
     fixed = [k for k in grid.runs() if k.variant == "fixed"]
-    assert {k.solver for k in fixed} == {"exact"} and {k.gains for k in fixed} == {"bench", "px4"}
+    assert {k.solver for k in fixed} == {"exact"} and {k.gains for k in fixed} == {"bench", "bench-i50", "px4"}
     assert grid.hover.payload_mass_kg == 1.0 and grid.hold_s == 15.0
     # every run flies the hover trial's spec: its variant, position and seed set, the rest shared
     spec = grid.spec_for(RunKey("morphing", "+y", 0.15, 2, "paper", "px4"))
@@ -37,7 +37,7 @@ def test_the_shipped_spec_is_the_papers_grid_and_the_default() -> None:
     diagonal = [k for k in grid.runs() if k.direction == "diagonal" and k.distance_m == 0.20]
     x, y = diagonal[0].payload_at_m
     assert x == pytest.approx(y) and math.hypot(x, y) == pytest.approx(0.20)
-    assert [k.payload_at_m for k in grid.runs() if k.direction == CENTRE] == [(0.0, 0.0)] * 30
+    assert [k.payload_at_m for k in grid.runs() if k.direction == CENTRE] == [(0.0, 0.0)] * 45
 
 
 def test_run_ids_name_the_variant_position_and_seed() -> None:

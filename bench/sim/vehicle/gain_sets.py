@@ -42,6 +42,10 @@ Named sets (:func:`gain_set`):
   defaults, the firmware's default parameters). Its roll/pitch integral, 150 rad/s^2 per rad/s
   (:data:`BENCH_RP_INTEGRAL_1_S2`), was raised from 50 to stop tip-overs at takeoff with 1 kg at
   0.15 m: the integral must build the payload's torque before the vehicle tips on its feet.
+- ``bench-i50``: the bench's gains with the roll/pitch integral at its earlier 50
+  (:data:`EARLY_RP_INTEGRAL_1_S2`, PX4 units 0.0654). With it the fixed X carrying 1 kg unknown to
+  the firmware tips over at take-off at 20 cm from the centre and not at 15 cm: the paper's result
+  for the conventional quadrotor (``docs/results.md``).
 - ``px4``: PX4's published defaults (:data:`PX4_DEFAULTS`), mapped by the same scale. PX4's roll
   I (0.2) gives 152.8 rad/s^2 per rad/s, close to the bench's 150: the set keeps it (it is PX4's
   value; substituting the bench's earlier 50 would make it neither set). PX4's P and D give a rate
@@ -64,7 +68,7 @@ from bench.model.vehicle import VehicleSpec
 Vec3 = tuple[float, float, float]
 
 #: the names of the named gain sets (``sim_spec(gains=...)``, ``bench sim --gains``, ``sim://?gains=``)
-GAIN_SETS = ("bench", "px4")
+GAIN_SETS = ("bench", "bench-i50", "px4")
 #: per axis: (P, I, D, K, integrator limit) parameter names, roll, pitch, yaw
 AXIS_PARAMS = (
     ("MC_ROLLRATE_P", "MC_ROLLRATE_I", "MC_ROLLRATE_D", "MC_ROLLRATE_K", "MC_RR_INT_LIM"),
@@ -99,6 +103,8 @@ PX4_DEFAULTS: Mapping[str, float] = MappingProxyType(
 #: the bench's roll/pitch rate integral (rad/s^2 per rad/s): raised from 50 to stop tip-overs at
 #: takeoff with 1 kg at 0.15 m (50 tipped one seed in four past 60 deg; 150 keeps all under 26 deg)
 BENCH_RP_INTEGRAL_1_S2 = 150.0
+#: ... and its earlier value, the ``bench-i50`` set
+EARLY_RP_INTEGRAL_1_S2 = 50.0
 #: the bench's rate gains in its own units (the flight controller's Gains defaults), roll, pitch, yaw
 BENCH_RATE_KP_1_S: Vec3 = (25.0, 25.0, 10.0)
 BENCH_RATE_KI_1_S2: Vec3 = (BENCH_RP_INTEGRAL_1_S2, BENCH_RP_INTEGRAL_1_S2, 10.0)
@@ -144,15 +150,18 @@ def rate_gains(params: Mapping[str, float], scale: Vec3) -> tuple[Vec3, Vec3, Ve
 
 
 def gain_set(name: str, spec: VehicleSpec) -> dict[str, float]:
-    """The MC_* parameter values of the named set (``bench`` or ``px4``) on ``spec``; ValueError otherwise."""
+    """The MC_* parameter values of the named set (:data:`GAIN_SETS`) on ``spec``; ValueError otherwise."""
     if name == "px4":
         return dict(PX4_DEFAULTS)
-    if name != "bench":
+    if name not in ("bench", "bench-i50"):
         raise ValueError(f"gain set must be one of {', '.join(GAIN_SETS)}, got {name!r}")
+    ki_1_s2 = BENCH_RATE_KI_1_S2
+    if name == "bench-i50":
+        ki_1_s2 = (EARLY_RP_INTEGRAL_1_S2, EARLY_RP_INTEGRAL_1_S2, BENCH_RATE_KI_1_S2[2])
     out: dict[str, float] = {}
     scale = airframe_rate_scale(spec)
     for axis, (p, i, d, k, int_lim) in enumerate(AXIS_PARAMS):
         s = scale[axis]
-        out[p], out[i], out[d] = BENCH_RATE_KP_1_S[axis] / s, BENCH_RATE_KI_1_S2[axis] / s, BENCH_RATE_KD[axis] / s
+        out[p], out[i], out[d] = BENCH_RATE_KP_1_S[axis] / s, ki_1_s2[axis] / s, BENCH_RATE_KD[axis] / s
         out[k], out[int_lim] = 1.0, BENCH_RATE_INT_LIMIT_RAD_S2[axis] / s
     return out

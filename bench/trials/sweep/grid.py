@@ -18,11 +18,11 @@ own bounds (:data:`bench.trials.spec.FIELD_BOUNDS`, :data:`bench.bounds.FLIGHT_P
 
 One run is a :class:`RunKey`: a variant (:mod:`bench.trials.variants`), the companion's solver
 (``exact`` or ``paper``, eq 10 in the loop; a vehicle that does not morph flies one solver only:
-it never solves), the firmware's rate-loop gain set (``bench`` or ``px4``,
+it never solves), the firmware's rate-loop gain set (``bench``, ``bench-i50`` or ``px4``,
 ``bench.sim.vehicle.gain_sets``), a payload position and a seed. A distance of 0 is the same
 position in every direction, so it is flown once: the paper's grid (0-20 cm in 5 cm steps on +x, +y
 and the diagonal) has 13 positions; with the three vehicles, both solvers, both gain sets and three
-seeds that is 13 x 3 x (1 + 2 + 2) x 2 = 390 runs.
+seeds that is 13 x 3 x (1 + 2 + 2) x 3 = 585 runs (three gain sets: ``bench``, ``bench-i50``, ``px4``).
 """
 
 from __future__ import annotations
@@ -40,8 +40,9 @@ from bench.bounds import FLIGHT_PAYLOAD
 from bench.checks import MAX_SEED, check_number
 from bench.companion.decision import MORPHING_MODES, SOLVERS
 from bench.errors import SpecError
+from bench.sim.vehicle.gain_sets import GAIN_SETS
 from bench.tomlspec import SpecTable, read_toml
-from bench.trials.spec import FIELD_BOUNDS, GAIN_SETS, TrialSpec, check_spec
+from bench.trials.spec import FIELD_BOUNDS, TrialSpec, check_spec
 from bench.trials.variants import PAPER_VARIANTS, VARIANTS
 from bench.vehicles import load_vehicle
 
