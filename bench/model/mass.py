@@ -112,7 +112,16 @@ def planar_moments(spec: VehicleSpec, ux: FloatArray, uy: FloatArray, payload: P
 
 
 def mass_properties(spec: VehicleSpec, theta_rad: npt.ArrayLike, payload: Payload | None = None) -> MassProperties:
-    """Mass, CoG and inertia about the CoG of vehicle + payload at arm angles ``theta_rad``, eq (13)."""
+    """Mass, CoG and inertia about the CoG of vehicle + payload at arm angles ``theta_rad``, eq (13).
+
+    A payload whose spec hangs it off the arm plane (``spec.payload.cog_z_m``, a simulated plant's)
+    is added in 3-D (:func:`combine_with_payload`): the CoG drops and J gains its z terms. The
+    model's payload lies in z = 0 (:func:`planar_moments`, what the optimiser and estimator use).
+    """
+    z = spec.payload.cog_z_m
+    if payload is not None and payload.mass_kg > 0 and z != 0.0:
+        drone = planar_moments(spec, *arm_directions_xy(theta_rad), None).properties()
+        return combine_with_payload(drone, payload.mass_kg, payload.pos_body_m, spec.payload.cube_side_m, cog_z_m=z)
     return planar_moments(spec, *arm_directions_xy(theta_rad), payload).properties()
 
 

@@ -33,10 +33,15 @@ def yaw_torque_n_m(thrust_n_: npt.ArrayLike, yaw_coeff_m: npt.ArrayLike) -> Floa
     return out
 
 
-def power_w(thrust_n_: npt.ArrayLike, gamma_w_per_n1_5: float) -> FloatArray:
-    """Electrical power per rotor, P = gamma sqrt(f^3), eq (3); negative thrust counts as 0."""
+def power_w(thrust_n_: npt.ArrayLike, gamma_w_per_n1_5: float, exponent: float = 1.5) -> FloatArray:
+    """Electrical power per rotor, P = gamma sqrt(f^3), eq (3); negative thrust counts as 0.
+
+    ``exponent`` k generalises the law to P = gamma f^k (a simulated plant's rotors may follow another)."""
     f = np.clip(np.asarray(thrust_n_, dtype=float), 0.0, None)
-    out: FloatArray = gamma_w_per_n1_5 * f * np.sqrt(f)  # eq (3): f sqrt(f) = sqrt(f^3)
+    if exponent == 1.5:
+        out: FloatArray = gamma_w_per_n1_5 * f * np.sqrt(f)  # eq (3): f sqrt(f) = sqrt(f^3)
+    else:
+        out = gamma_w_per_n1_5 * np.power(f, exponent)
     return out
 
 

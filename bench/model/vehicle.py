@@ -10,6 +10,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
+
+from bench.model.rotor import FloatArray, power_w
 
 
 @dataclass(frozen=True)
@@ -42,6 +45,11 @@ class RotorSpec:
     max_thrust_n: float
     time_constant_s: float
     prop: str = ""
+    #: k of P = gamma f^k; the paper's eq (3) is 1.5 (a plant may differ; the optimiser keeps 1.5)
+    power_exponent: float = 1.5
+    #: each rotor's thrust for the thrust the firmware asks of it (1: as the model says); a plant's
+    #: fixed rotor-to-rotor spread, on top of the simulator's seeded one
+    thrust_scale: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
 
     @property
     def disk_area_m2(self) -> float:
@@ -53,12 +61,19 @@ class RotorSpec:
         coeff: np.ndarray = self.torque_per_thrust_m * np.asarray(self.spin_signs, dtype=float)
         return coeff
 
+    def power_w(self, thrust_n: npt.ArrayLike) -> FloatArray:
+        """Electrical power per rotor by this rotor's law, P = gamma f^k (eq 3 with k = 1.5)."""
+        return power_w(thrust_n, self.gamma_w_per_n1_5, self.power_exponent)
+
 
 @dataclass(frozen=True)
 class PayloadSpec:
     cube_side_m: float
     grasp_mass_kg: float
     grasp_at_body_m: tuple[float, float]
+    #: the carried payload's centre below (+, body z is down) the arm plane, m. The model's is 0
+    #: (the estimator and the optimiser take every part in z = 0); a plant may hang it lower
+    cog_z_m: float = 0.0
 
 
 @dataclass(frozen=True)
