@@ -16,7 +16,8 @@ own opener. The grammar is :mod:`bench.devices.uri`'s; the ``sim://`` options of
   ``drop``, ``corrupt``, ``garbage`` (probabilities);
 * vehicle: the options of :func:`bench.sim.build.sim_spec`: ``seed``, ``speed``, ``vehicle=morphing|fixed``,
   ``controller=adaptive|conventional``, ``firmware=modified``, ``payload_mass``, ``payload_at=X,Y``,
-  ``pickup_mass``, ``pickup_at=X,Y``, ``noise=0|1``.
+  ``pickup_mass``, ``pickup_at=X,Y``, ``noise=0|1``, ``plant=FILE`` (the physics' vehicle file, or a
+  shipped ``plant_*`` name).
 """
 
 from __future__ import annotations
@@ -244,6 +245,7 @@ def _sim_spec(cs: ConnectionString) -> SimSpec:
             seed=cs.int_option("seed", 0, ge=0, le=MAX_SEED),
             noise=cs.int_option("noise", 1, ge=0, le=1) == 1,
             links=(),
+            plant=cs.option("plant"),
         )
     except BadConnectionString:
         raise

@@ -54,6 +54,13 @@ def sim(
         Path | None, typer.Option("--params", help="a .params file over firmware_params/morphing_quad.params")
     ] = None,
     noise: Annotated[bool, typer.Option(help="sensor noise and gusts")] = True,
+    plant: Annotated[
+        Path | None,
+        typer.Option(
+            help="the vehicle file the physics is built from (or a shipped plant_* name); the firmware, "
+            "the companion and the optimiser keep the paper's model (default: the paper's vehicle)"
+        ),
+    ] = None,
     record: Annotated[
         Path | None, typer.Option(help="record MAVLink commands, acks, parameters and text to this MCAP file")
     ] = None,
@@ -87,6 +94,7 @@ def sim(
         params=params,
         noise=noise,
         links=() if lockstep is not None else (mavlink or DEFAULT_LINKS),
+        plant=plant,
         label=_flag,
     )
     if lockstep is not None:
@@ -135,7 +143,9 @@ def _run_lockstep(sim: SimSpec, hover_s: float, record: Path | None) -> None:
     from bench.trials.lockstep import fly_lockstep
     from bench.trials.spec import lockstep_hover_spec
 
-    flown = fly_lockstep(lockstep_hover_spec(sim, hover_s), record=record, params=sim.params_file, noise=sim.noise)
+    flown = fly_lockstep(
+        lockstep_hover_spec(sim, hover_s), record=record, params=sim.params_file, noise=sim.noise, plant=sim.plant_file
+    )
     run, summary = flown.run, flown.summary
     rms = summary.get("position_error_rms_3d_m")
     held = f"hold error {100.0 * rms:.2f} cm RMS over the last half" if rms is not None else "no hold"

@@ -14,6 +14,12 @@ firmware parameters and, when the spec has MAVLink links, the real-time runner b
 (:class:`bench.sim.sitl.Sitl`). Everything that wants a simulated vehicle calls these two: the CLI's
 ``bench sim``, the rig's ``sim://``, the trials (MAVSDK, lockstep and the sweep alike) and the service.
 
+The vehicle's physics may differ from the model the firmware, the companion and the optimiser use:
+``plant`` names a vehicle file (``bench sim --plant FILE``, ``sim://?plant=FILE``; the shipped
+``plant_*`` files by name) whose masses, payload height, rotor law and spread the simulated vehicle
+has, while the firmware's parameters and nominal model stay the paper's (``paper.toml``): a
+configured vehicle meeting the real one.
+
 The firmware personality is ``modified``: the PX4 with the ``MQ_*`` parameters of
 ``firmware_params/README.md`` (mass, CoG, inertia and arm angles taken in flight).
 """
@@ -29,7 +35,7 @@ from typing import TYPE_CHECKING, Literal, get_args
 from bench.bounds import FLIGHT_PAYLOAD
 from bench.checks import MAX_SEED, check_int, check_number
 from bench.errors import UserError
-from bench.model.vehicle import Payload
+from bench.model.vehicle import Payload, VehicleSpec
 from bench.sim.mavlink.endpoint import EndpointAddress, UdpEndpoint
 from bench.sim.mavlink.param_table import FIRMWARE_PARAMS, ParamTable
 from bench.sim.mavlink.server import FrameRecorder, MavlinkServer
@@ -57,6 +63,7 @@ OPTIONS = (
     "noise",
     "params",
     "links",
+    "plant",
 )
 #: the MAVLink server's system id base (the seed is added, so two sims tell apart)
 UID_BASE = 0x4D510000
@@ -82,6 +89,9 @@ class SimSpec:
     params_file: Path | None
     #: MAVLink endpoints (``udpout://`` / ``udpin://``); none: no real-time runner (lockstep)
     links: tuple[str, ...]
+    #: the vehicle file the physics is built from (None: the model's, the paper's) and its spec
+    plant_file: Path | None = None
+    plant: VehicleSpec | None = None
 
     def with_links(self, links: Sequence[str]) -> SimSpec:
         """This bench served on ``links`` instead (each checked)."""
@@ -107,6 +117,23 @@ def _payload(label: Callable[[str], str], what: str, mass_kg: object, at_m: obje
     return Payload(mass, (x, y)) if mass > 0 else None
 
 
+def _plant(label: str, path: str | Path | None) -> tuple[Path | None, VehicleSpec | None]:
+    """The plant file ``path`` names (a path, or a shipped vehicle's name) and its checked spec."""
+    from bench import shipped
+    from bench.vehicles import load_vehicle
+
+    if path is None or str(path) == "":
+        return None, None
+    p = Path(path)
+    if not p.exists() and p.parent == Path():
+        named = shipped.VEHICLES / p.with_suffix(".toml").name
+        p = named if named.exists() else p
+    try:
+        return p, load_vehicle(p)
+    except UserError as exc:
+        raise UserError(f"{label}: {exc}", field=label) from None
+
+
 def sim_spec(
     *,
     vehicle: str = "morphing",
@@ -121,6 +148,7 @@ def sim_spec(
     noise: bool = True,
     params: Path | None = None,
     links: Sequence[str] = DEFAULT_LINKS,
+    plant: str | Path | None = None,
     label: Callable[[str], str] = lambda name: name,
 ) -> SimSpec:
     """The checked spec (UserError naming ``label(option)`` for the first value that is wrong).
@@ -135,6 +163,7 @@ def sim_spec(
     check_int(label("seed"), seed, ge=0, le=MAX_SEED)
     check_number(label("speed"), speed, ge=MIN_SPEED, le=MAX_SPEED)
     addresses = _links(links)
+    plant_file, plant_spec = _plant(label("plant"), plant)
     return SimSpec(
         airframe=airframe,  # type: ignore[arg-type]  # checked against the Literal above
         controller=ctl,  # type: ignore[arg-type]
@@ -146,6 +175,8 @@ def sim_spec(
         noise=bool(noise),
         params_file=params,
         links=addresses,
+        plant_file=plant_file,
+        plant=plant_spec,
     )
 
 
@@ -175,6 +206,7 @@ def build_sim(spec: SimSpec, *, devices: Sequence[SimDevice] = (), recorder: Fra
         raise UserError("simulated devices and the MAVLink recorder need at least one MAVLink link", field="links")
     table, unused = ParamTable.load(FIRMWARE_PARAMS, spec.params_file)
     vehicle = SimVehicle(
+        spec.plant,  # None: the paper's; the firmware's model is the paper's either way
         params={k: v for k, v in table.values().items() if k in DEFAULT_PARAMS},
         vehicle=spec.airframe,
         controller=spec.controller,

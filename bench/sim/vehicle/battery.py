@@ -14,12 +14,14 @@ PACK_RESISTANCE_OHM = 0.03
 
 
 class Battery:
-    """Energy drawn from P = sum gamma f^1.5 + avionics; open-circuit voltage linear in the charge."""
+    """Energy drawn from P = sum gamma f^k + avionics (the vehicle's rotor law: k = 1.5 in eq 3);
+    open-circuit voltage linear in the charge."""
 
     def __init__(self, spec: VehicleSpec) -> None:
         self._usable_j = spec.battery.usable_energy_wh * 3600.0
         self._cells = spec.battery.cells
         self._gamma = spec.rotor.gamma_w_per_n1_5
+        self._k = spec.rotor.power_exponent
         self._avionics_w = spec.battery.avionics_power_w
         self.remaining = 1.0
         self.voltage_v = self._cells * CELL_FULL_V
@@ -33,7 +35,11 @@ class Battery:
         return self._cells * (CELL_EMPTY_V + (CELL_FULL_V - CELL_EMPTY_V) * self.remaining)
 
     def update(self, rotor_thrust_n: Sequence[float], dt_s: float) -> None:
-        power = self._avionics_w + self._gamma * sum(f * math.sqrt(f) for f in rotor_thrust_n if f > 0.0)  # eq (3)
+        if self._k == 1.5:
+            rotors = sum(f * math.sqrt(f) for f in rotor_thrust_n if f > 0.0)  # eq (3)
+        else:
+            rotors = sum(f**self._k for f in rotor_thrust_n if f > 0.0)
+        power = self._avionics_w + self._gamma * rotors
         self.remaining = max(0.0, self.remaining - power * dt_s / self._usable_j)
         ocv = self._ocv()
         disc = ocv * ocv - 4.0 * power * PACK_RESISTANCE_OHM

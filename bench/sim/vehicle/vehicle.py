@@ -13,6 +13,12 @@ What the firmware sees (its *estimate*, in the snapshot as ``pos_ned_m``, ``q_wx
 truth plus seeded noise (:class:`~bench.sim.vehicle.noise.NoiseSpec`); the truth is in the
 ``true_*`` fields of the :class:`~bench.sim.vehicle.snapshot.VehicleSnapshot`.
 
+Two vehicle specs: the ``plant`` is the physics (mass split, payload height, rotor positions,
+thrust limits and spread, the rotor power law the battery pays, the servos), the truth the
+snapshot reports; the ``model`` is what the firmware was configured with (its parameters'
+defaults, the conventional controller's nominal airframe, the gravity it assumes). Both default
+to the paper's vehicle; a plant file (``bench sim --plant``) makes them differ.
+
 Arms: :meth:`SimVehicle.command_arms` sets goals for the internal servo model (each arm moves at
 <= ``spec.servo.max_speed_rad_s``). An external servo simulation takes over with
 :meth:`SimVehicle.set_arm_source`: a callable returning the measured angles (rad, 4 values),
@@ -76,7 +82,8 @@ LOW_THRUST_FRACTION = 0.3
 class SimVehicle:
     """The simulated vehicle and its firmware. See the module docstring and ``docs/sim.md``.
 
-    :param spec: the vehicle (default: the paper's, ``bench/vehicles/paper.toml``)
+    :param plant: the vehicle's physics, the truth (default: the paper's, ``bench/vehicles/paper.toml``)
+    :param model: the vehicle the firmware's defaults and nominal model are of (default: the paper's)
     :param params: firmware parameter values over
         :data:`bench.sim.vehicle.param_defs.DEFAULT_PARAMS` (unknown names or bad values raise
         :class:`bench.errors.ParamError`)
@@ -93,8 +100,9 @@ class SimVehicle:
 
     def __init__(
         self,
-        spec: VehicleSpec | None = None,
+        plant: VehicleSpec | None = None,
         *,
+        model: VehicleSpec | None = None,
         params: Mapping[str, float] | None = None,
         vehicle: Literal["morphing", "fixed"] = "morphing",
         controller: Literal["adaptive", "conventional"] | None = None,
@@ -106,29 +114,32 @@ class SimVehicle:
             raise ParamError(f"vehicle must be 'morphing' or 'fixed', got {vehicle!r}")
         if controller not in (None, "adaptive", "conventional"):
             raise ParamError(f"controller must be 'adaptive' or 'conventional', got {controller!r}")
-        self.spec = spec if spec is not None else load_vehicle()
+        #: the physics (truth) and the firmware's nominal vehicle
+        self.plant = plant if plant is not None else load_vehicle()
+        self.model = model if model is not None else load_vehicle()
         self.kind = vehicle
         self._lock = threading.RLock()
-        self._params = ParamStore(self.spec, params)
+        self._params = ParamStore(self.model, params)
         if controller is not None:
             self._params.set("MQ_CTRL_MODE", 1.0 if controller == "adaptive" else 0.0)
         self._noise = SensorNoise(
             NoiseSpec.of(noise), seed, dt_position_s=DT_S * POSITION_EVERY, dt_attitude_s=DT_S * ATTITUDE_EVERY
         )
 
-        rotor = self.spec.rotor
+        rotor = self.plant.rotor
         self.body = RigidBody(
             dt_s=DT_S,
-            gravity_m_s2=self.spec.gravity_m_s2,
+            gravity_m_s2=self.plant.gravity_m_s2,
             max_thrust_n=rotor.max_thrust_n,
             time_constant_s=rotor.time_constant_s,
             yaw_coeff_m=rotor.yaw_coeff_m,
-            thrust_scale=self._noise.thrust_scale,
+            # the seeded spread and the plant's fixed one
+            thrust_scale=[n * p for n, p in zip(self._noise.thrust_scale, rotor.thrust_scale, strict=True)],
         )
         self._arms = ArmServos(
             X_CONFIG_RAD,
-            self.spec.theta_bounds_rad,
-            self.spec.servo.max_speed_rad_s,
+            self.plant.theta_bounds_rad,
+            self.plant.servo.max_speed_rad_s,
             warn=lambda text: self.commander.emit(SEV_WARNING, text),
         )
         self._fixed_warned = False
@@ -137,10 +148,13 @@ class SimVehicle:
         self.body.place(self.body.rest_position((0.0, 0.0)))
 
         self.commander = Commander(self._params.view, home_ned_m=self.body.pos_ned_m)
-        self._battery = Battery(self.spec)
+        self._battery = Battery(self.plant)
         params = self._params.view
         self.fc = FlightController(
-            control_model(self.spec, params), Limits.from_params(params), gravity_m_s2=self.spec.gravity_m_s2, dt_s=DT_S
+            control_model(self.model, params),
+            Limits.from_params(params),
+            gravity_m_s2=self.model.gravity_m_s2,
+            dt_s=DT_S,
         )
         self.fc.use_hte = int(params["MPC_USE_HTE"]) == 1
         self._out_scale = output_scale(self.fc.model, rotor.max_thrust_n)
@@ -406,7 +420,7 @@ class SimVehicle:
         # PX4 freezes the integrators while landed, and counts a vehicle spooling up for takeoff
         # (collective above a low-throttle fraction of the model weight) as not landed
         fc = self.fc
-        fc.frozen = landed and fc.thrust_n < LOW_THRUST_FRACTION * fc.model.mass_kg * self.spec.gravity_m_s2
+        fc.frozen = landed and fc.thrust_n < LOW_THRUST_FRACTION * fc.model.mass_kg * self.model.gravity_m_s2
         if fly:
             self.fc.position_step(
                 self._pos_est, self._vel_est, target.pos_ned_m, target.vel_ned_m_s, target.yaw_rad, target.climb_max_m_s
@@ -429,8 +443,8 @@ class SimVehicle:
     def _rebuild_mass(self, *, internal: bool, captured_kg: float = 0.0) -> None:
         """Mass properties (eq 13) and rotor positions (eq 1) at the measured angles, into the body."""
         theta = np.asarray(self._arms.theta_rad)
-        mp = mass_properties(self.spec, theta, self._gripper.held)
-        rotors = rotor_positions_body_m(theta, self.spec.body.width_m, self.spec.arm.length_m)
+        mp = mass_properties(self.plant, theta, self._gripper.held)
+        rotors = rotor_positions_body_m(theta, self.plant.body.width_m, self.plant.arm.length_m)
         self.body.set_mass(mp, rotors.tolist(), internal=internal, captured_mass_kg=captured_kg)
 
     def _sync_commander(self) -> None:
@@ -442,18 +456,18 @@ class SimVehicle:
         self.fc.limits = Limits.from_params(self._params.view)
         self.fc.use_hte = int(self._params.view["MPC_USE_HTE"]) == 1
         try:
-            model = control_model(self.spec, self._params.view)
+            model = control_model(self.model, self._params.view)
         except ValueError as exc:
             self.commander.emit(SEV_WARNING, f"Controller model not rebuilt: {exc}; keeping the previous one")
             return
         self.fc.model = model
-        self._out_scale = output_scale(model, self.spec.rotor.max_thrust_n)
+        self._out_scale = output_scale(model, self.plant.rotor.max_thrust_n)
 
     def _snapshot(self) -> VehicleSnapshot:
         body, fc, c = self.body, self.fc, self.commander
         q = self._q_est
         thrust = body.rotor_thrust_n
-        rpm_per_sqrt_n = 60.0 / (2.0 * math.pi * math.sqrt(self.spec.rotor.mu_n_per_rad2_s2))
+        rpm_per_sqrt_n = 60.0 / (2.0 * math.pi * math.sqrt(self.plant.rotor.mu_n_per_rad2_s2))
         cmd, scale, ct = self._cmd_n, self._out_scale, fc.model.thrust_full_n
         cmd_model = [cmd[i] / scale[i] for i in range(4)]
         u = [min(1.0, math.sqrt(f / ct[i])) if f > 0.0 else 0.0 for i, f in enumerate(cmd_model)]
