@@ -77,6 +77,7 @@ def fly_lockstep(
     record: Path | None = None,
     params: Path | None = None,
     noise: bool = True,
+    plant: Path | None = None,
     progress: Progress | None = None,
     on_step: Callable[[Step], None] | None = None,
 ) -> LockstepFlight:
@@ -84,8 +85,10 @@ def fly_lockstep(
 
     ``record`` gets every simulator topic at 100 Hz, the commands and the companion's estimates and
     decisions; ``params`` is the autopilot's parameter memory; ``on_step`` sees each companion step.
+    ``plant`` is the vehicle file of the simulated physics (None: the paper's): the companion keeps the
+    paper's model, and the summary (its truth, its power by the rotors' own law) is the plant's.
     """
-    sim = build_sim(sim_spec_for(spec, params=params, noise=noise, links=()))
+    sim = build_sim(sim_spec_for(spec, params=params, noise=noise, links=(), plant=plant))
     vehicle = sim.vehicle
     companion = Companion(load_vehicle(), spec.variant.companion)
     f = Flight(spec, clock=lambda: vehicle.time_s)
@@ -119,7 +122,7 @@ def fly_lockstep(
         wall_s = time.perf_counter() - wall0
     ticks = round(vehicle.time_s / vehicle.dt_s) - ticks0
     run = LockstepRun(ticks, ticks * vehicle.dt_s, wall_s, vehicle.crashed)
-    return LockstepFlight(trial_summary(load_vehicle(), f, companion), f, companion, vehicle, run)
+    return LockstepFlight(trial_summary(vehicle.plant, f, companion), f, companion, vehicle, run)
 
 
 def _ticks(vehicle: SimVehicle, rate_hz: float) -> int:

@@ -213,11 +213,17 @@ def spec_from_metadata(metadata: dict[str, str]) -> TrialSpec:
 
 
 def sim_spec_for(
-    spec: TrialSpec, *, params: Path | None = None, noise: bool = True, links: Sequence[str] = DEFAULT_LINKS
+    spec: TrialSpec,
+    *,
+    params: Path | None = None,
+    noise: bool = True,
+    links: Sequence[str] = DEFAULT_LINKS,
+    plant: Path | None = None,
 ) -> SimSpec:
     """The simulated bench a trial flies on: the variant's airframe and controller, its payload from the
     start, the grasp's object within reach (a grasp only), its seed; ``params`` is the autopilot's
-    parameter memory (a ``.params`` file), ``links`` its MAVLink endpoints (none: lockstep)."""
+    parameter memory (a ``.params`` file), ``links`` its MAVLink endpoints (none: lockstep), ``plant``
+    the vehicle file of its physics (None: the paper's, the model's)."""
     v = spec.variant
     return sim_spec(
         vehicle=v.airframe,
@@ -230,6 +236,7 @@ def sim_spec_for(
         noise=noise,
         params=params,
         links=links,
+        plant=plant,
     )
 
 

@@ -34,7 +34,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from bench.model.metrics import flight_time_min
-from bench.model.rotor import power_w
 from bench.model.vehicle import VehicleSpec
 
 if TYPE_CHECKING:
@@ -124,7 +123,7 @@ def hold_summary(spec: VehicleSpec, s: HoldSamples) -> dict[str, Any]:
     if s.rotor_thrust_n:
         f = np.asarray(s.rotor_thrust_n)
         mean_f = f.mean(axis=0)
-        mean_power = float(power_w(f, spec.rotor.gamma_w_per_n1_5).sum(axis=1).mean())  # eq (3) per rotor, summed
+        mean_power = float(spec.rotor.power_w(f).sum(axis=1).mean())  # eq (3) per rotor (the spec's law), summed
         out["thrust_n"] = [float(v) for v in mean_f]
         out["thrust_spread"] = float(mean_f.max() / mean_f.min()) if mean_f.min() > 0 else math.inf
         out["mean_power_w"] = mean_power
