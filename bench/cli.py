@@ -53,7 +53,7 @@ COMMAND_MODULES = (
     "bench.commands.replay_cmds",  # replay
     "bench.commands.sim_cmds",  # sim
     "bench.commands.trial_cmds",  # trial
-    "bench.commands.sweep_cmds",  # sweep
+    "bench.commands.sweep_cmds",  # sweep, mismatch
     "bench.commands.companion_cmds",  # companion
     "bench.commands.params_cmds",  # params
     "bench.commands.arms_cmds",  # arms

@@ -1,4 +1,5 @@
-"""``bench sweep [SPEC.toml]``: the paper's hover grid in lockstep simulation, on local workers or Ray."""
+"""``bench sweep [SPEC.toml]``: the paper's hover grid in lockstep simulation, on local workers or Ray;
+``bench mismatch``: what a simulated plant unlike the model costs the estimate and the hover power."""
 
 from __future__ import annotations
 
@@ -57,6 +58,51 @@ def sweep(
         typer.echo(f"warning: {report.figures_skipped}", err=True)
 
 
+def mismatch(
+    plants: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--plants",
+            metavar="FILE",
+            help="a plant vehicle file or a shipped plant's name (plant_gamma_high); repeat for several "
+            "(default: the paper's vehicle, then every stated mismatch)",
+        ),
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="print the rows as JSON instead of a markdown table")] = False,
+    out: Annotated[
+        Path | None, typer.Option("--out", "-o", help="also write mismatch.json and mismatch.md into this folder")
+    ] = None,
+    seed: Annotated[int, typer.Option(help="seed of the noise, gusts and seeded rotor spread")] = 0,
+) -> None:
+    """Fly the adaptive morphing hover with 1 kg at (0, 0.15) and (0.15, 0) m on each plant, in lockstep.
+
+    The companion, the optimiser and the firmware keep the paper's model; each row gives the estimate's
+    error against the plant's truth, the hold's true hover power, the plant's true optimum and the
+    power lost.
+    """
+    import dataclasses
+    import json
+
+    from bench.checks import MAX_SEED, check_int
+    from bench.errors import UserError
+    from bench.files import write_text_atomic
+    from bench.trials.sweep.mismatch import DEFAULT_PLANTS, MISMATCH_HOVER, mismatch_sweep, mismatch_table
+
+    check_int("--seed", seed, ge=0, le=MAX_SEED)
+    rows = mismatch_sweep(plants or DEFAULT_PLANTS, hover=dataclasses.replace(MISMATCH_HOVER, seed=seed))
+    doc = json.dumps([r.to_dict() for r in rows], indent=2)
+    table = mismatch_table(rows)
+    if out is not None:
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UserError(f"--out {out}: cannot make the folder ({exc.strerror or exc})", field="out") from None
+        write_text_atomic(out / "mismatch.json", doc + "\n")
+        write_text_atomic(out / "mismatch.md", table + "\n")
+    typer.echo(doc if as_json else table)
+
+
 def register(app: typer.Typer) -> None:
-    """Add ``sweep`` to the app."""
+    """Add ``sweep`` and ``mismatch`` to the app."""
     app.command("sweep")(sweep)
+    app.command("mismatch")(mismatch)
