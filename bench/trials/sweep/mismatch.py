@@ -48,6 +48,7 @@ from bench.sim.build import sim_spec
 from bench.trials.lockstep import fly_lockstep
 from bench.trials.spec import TrialSpec
 from bench.trials.summary import hold_figures
+from bench.trials.sweep.grid import PAPER_HOVER
 
 #: the paper's vehicle first (the baseline), then the shipped plants of the stated mismatches
 DEFAULT_PLANTS = (
@@ -60,15 +61,12 @@ DEFAULT_PLANTS = (
     "plant_exponent_1_45",
     "plant_rotor_spread",
 )
-#: the payload (kg) and its positions (body x, y in m): on the y axis and on the x axis
-PAYLOAD_KG = 1.0
+#: the payload's positions (body x, y in m): on the y axis and on the x axis
 POSITIONS_M: tuple[tuple[float, float], ...] = ((0.0, 0.15), (0.15, 0.0))
-#: the hover every row flies: 20 s at the hover point, the last 8 s measured (the companion has
-#: settled the arms well within the first 12 s; about 2 s of wall time in lockstep)
-MISMATCH_HOVER = TrialSpec(
-    kind="hover", vehicle="morphing", seed=0, payload_mass_kg=PAYLOAD_KG, hover_s=20.0, settle_hold_s=12.0,
-    max_tilt_deg=60.0,
-)  # fmt: skip
+#: the hover every row flies: the paper grid's (1 kg unknown to the firmware) on the adaptive morphing
+#: vehicle, 20 s at the hover point with the last 8 s measured (the companion has settled the arms well
+#: within the first 12 s: the 35 s hover gives the same hold power to 0.1 W); about 2 s of wall time
+MISMATCH_HOVER = dataclasses.replace(PAPER_HOVER, vehicle="morphing", seed=0, hover_s=20.0, settle_hold_s=12.0)
 
 
 @dataclass(frozen=True)
