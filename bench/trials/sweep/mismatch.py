@@ -81,6 +81,8 @@ class MismatchRow:
     cog_error_mm: float | None
     payload_mass_error_pct: float | None
     payload_pos_error_mm: float | None
+    #: the hold's 3-D position error, RMS (the firmware's nominal mass is the model's)
+    hold_error_cm: float | None
     hold_power_w: float | None
     optimum_power_w: float
     power_lost_pct: float | None
@@ -131,6 +133,7 @@ def fly_mismatch(plant: str | Path, at_m: tuple[float, float], *, hover: TrialSp
             if est is not None
             else None
         ),
+        hold_error_cm=100.0 * hold["position_error_rms_3d_m"] if ok and hold else None,
         hold_power_w=power,
         optimum_power_w=optimum_w,
         power_lost_pct=100.0 * (power - optimum_w) / optimum_w if power is not None else None,
@@ -159,9 +162,9 @@ def mismatch_table(rows: Sequence[MismatchRow]) -> str:
     """The rows as a markdown table."""
     lines = [
         "| plant | payload at (m) | mass error (%) | CoG error (mm) | payload mass error (%) "
-        "| payload position error (mm) | hold power (W) | optimum power (W) | power lost (%) "
+        "| payload position error (mm) | hold error (cm) | hold power (W) | optimum power (W) | power lost (%) "
         "| hold arms (deg) | optimum arms (deg) |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|---|---|",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---|",
     ]
     for r in rows:
         arms = "—" if r.hold_theta_deg is None else ", ".join(f"{t:.0f}" for t in r.hold_theta_deg)
@@ -171,7 +174,7 @@ def mismatch_table(rows: Sequence[MismatchRow]) -> str:
             f"| {r.plant_file}{'' if r.outcome == 'ok' else f' ({r.outcome})'} | {where} "
             f"| {_num(r.mass_error_pct, '+.2f')} | {_num(r.cog_error_mm, '.1f')} "
             f"| {_num(r.payload_mass_error_pct, '+.1f')} | {_num(r.payload_pos_error_mm, '.1f')} "
-            f"| {_num(r.hold_power_w, '.1f')} "
+            f"| {_num(r.hold_error_cm, '.2f')} | {_num(r.hold_power_w, '.1f')} "
             f"| {r.optimum_power_w:.1f} | {_num(r.power_lost_pct, '+.2f')} | {arms} | {best} |"
         )
     return "\n".join(lines)
