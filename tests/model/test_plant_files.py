@@ -97,5 +97,5 @@ def test_sim_connection_strings_take_a_plant() -> None:
 
     spec = _sim_spec(parse("sim://?plant=plant_payload_low&seed=2"))
     assert spec.plant is not None and spec.plant.payload.cog_z_m == 0.03
-    with pytest.raises(BadConnectionString, match="plant: .*no_such_plant"):
+    with pytest.raises(BadConnectionString, match=r"plant: .*no_such_plant"):
         _sim_spec(parse("sim://?plant=no_such_plant"))
