@@ -61,6 +61,13 @@ def sim(
             "px4 (PX4's published defaults); --params wins for the names it sets"
         ),
     ] = "bench",
+    plant: Annotated[
+        Path | None,
+        typer.Option(
+            help="the vehicle file the physics is built from (or a shipped plant_* name); the firmware, "
+            "the companion and the optimiser keep the paper's model (default: the paper's vehicle)"
+        ),
+    ] = None,
     record: Annotated[
         Path | None, typer.Option(help="record MAVLink commands, acks, parameters and text to this MCAP file")
     ] = None,
@@ -95,6 +102,7 @@ def sim(
         noise=noise,
         gains=gains,
         links=() if lockstep is not None else (mavlink or DEFAULT_LINKS),
+        plant=plant,
         label=_flag,
     )
     if lockstep is not None:
@@ -143,7 +151,9 @@ def _run_lockstep(sim: SimSpec, hover_s: float, record: Path | None) -> None:
     from bench.trials.lockstep import fly_lockstep
     from bench.trials.spec import lockstep_hover_spec
 
-    flown = fly_lockstep(lockstep_hover_spec(sim, hover_s), record=record, params=sim.params_file, noise=sim.noise)
+    flown = fly_lockstep(
+        lockstep_hover_spec(sim, hover_s), record=record, params=sim.params_file, noise=sim.noise, plant=sim.plant_file
+    )
     run, summary = flown.run, flown.summary
     rms = summary.get("position_error_rms_3d_m")
     held = f"hold error {100.0 * rms:.2f} cm RMS over the last half" if rms is not None else "no hold"

@@ -19,6 +19,12 @@ firmware's defaults, or ``px4``, PX4's published defaults) written into the firm
 parameters at boot. A ``params`` file wins for the names it sets: it is the vehicle's parameter
 memory, applied over the set as a .params file loaded into a Pixhawk would be.
 
+The vehicle's physics may differ from the model the firmware, the companion and the optimiser use:
+``plant`` names a vehicle file (``bench sim --plant FILE``, ``sim://?plant=FILE``; the shipped
+``plant_*`` files by name) whose masses, payload height, rotor law and spread the simulated vehicle
+has, while the firmware's parameters and nominal model stay the paper's (``paper.toml``): a
+configured vehicle meeting the real one.
+
 The firmware personality is ``modified``: the PX4 with the ``MQ_*`` parameters of
 ``firmware_params/README.md`` (mass, CoG, inertia and arm angles taken in flight).
 """
@@ -34,7 +40,7 @@ from typing import TYPE_CHECKING, Literal, get_args
 from bench.bounds import FLIGHT_PAYLOAD
 from bench.checks import MAX_SEED, check_int, check_number
 from bench.errors import UserError
-from bench.model.vehicle import Payload
+from bench.model.vehicle import Payload, VehicleSpec
 from bench.sim.mavlink.endpoint import EndpointAddress, UdpEndpoint
 from bench.sim.mavlink.param_table import FIRMWARE_PARAMS, ParamTable
 from bench.sim.mavlink.server import FrameRecorder, MavlinkServer
@@ -64,6 +70,7 @@ OPTIONS = (
     "gains",
     "params",
     "links",
+    "plant",
 )
 #: the MAVLink server's system id base (the seed is added, so two sims tell apart)
 UID_BASE = 0x4D510000
@@ -91,6 +98,9 @@ class SimSpec:
     params_file: Path | None
     #: MAVLink endpoints (``udpout://`` / ``udpin://``); none: no real-time runner (lockstep)
     links: tuple[str, ...]
+    #: the vehicle file the physics is built from (None: the model's, the paper's) and its spec
+    plant_file: Path | None = None
+    plant: VehicleSpec | None = None
 
     def with_links(self, links: Sequence[str]) -> SimSpec:
         """This bench served on ``links`` instead (each checked)."""
@@ -116,6 +126,23 @@ def _payload(label: Callable[[str], str], what: str, mass_kg: object, at_m: obje
     return Payload(mass, (x, y)) if mass > 0 else None
 
 
+def _plant(label: str, path: str | Path | None) -> tuple[Path | None, VehicleSpec | None]:
+    """The plant file ``path`` names (a path, or a shipped vehicle's name) and its checked spec."""
+    from bench import shipped
+    from bench.vehicles import load_vehicle
+
+    if path is None or str(path) == "":
+        return None, None
+    p = Path(path)
+    if not p.exists() and p.parent == Path():
+        named = shipped.VEHICLES / p.with_suffix(".toml").name
+        p = named if named.exists() else p
+    try:
+        return p, load_vehicle(p)
+    except UserError as exc:
+        raise UserError(f"{label}: {exc}", field=label) from None
+
+
 def sim_spec(
     *,
     vehicle: str = "morphing",
@@ -131,6 +158,7 @@ def sim_spec(
     gains: str = "bench",
     params: Path | None = None,
     links: Sequence[str] = DEFAULT_LINKS,
+    plant: str | Path | None = None,
     label: Callable[[str], str] = lambda name: name,
 ) -> SimSpec:
     """The checked spec (UserError naming ``label(option)`` for the first value that is wrong).
@@ -146,6 +174,7 @@ def sim_spec(
     check_number(label("speed"), speed, ge=MIN_SPEED, le=MAX_SPEED)
     gain_set = _choice(label("gains"), gains, get_args(GainSet))
     addresses = _links(links)
+    plant_file, plant_spec = _plant(label("plant"), plant)
     return SimSpec(
         airframe=airframe,  # type: ignore[arg-type]  # checked against the Literal above
         controller=ctl,  # type: ignore[arg-type]
@@ -158,6 +187,8 @@ def sim_spec(
         gains=gain_set,  # type: ignore[arg-type]
         params_file=params,
         links=addresses,
+        plant_file=plant_file,
+        plant=plant_spec,
     )
 
 
@@ -189,6 +220,7 @@ def build_sim(spec: SimSpec, *, devices: Sequence[SimDevice] = (), recorder: Fra
         raise UserError("simulated devices and the MAVLink recorder need at least one MAVLink link", field="links")
     table, unused = ParamTable.load(FIRMWARE_PARAMS, spec.params_file, under=gain_set(spec.gains, load_vehicle()))
     vehicle = SimVehicle(
+        spec.plant,  # None: the paper's; the firmware's model is the paper's either way
         params={k: v for k, v in table.values().items() if k in DEFAULT_PARAMS},
         vehicle=spec.airframe,
         controller=spec.controller,
