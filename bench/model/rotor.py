@@ -1,10 +1,14 @@
 """Rotor thrust, torque and power, eq (2)-(3).
 
     f_i = mu w_i^2,   tau_i = kappa w_i^2 = (kappa/mu) f_i               # eq (2)
-    P_i = gamma sqrt(f_i^3)                                               # eq (3)
+    P_i = gamma_paper sqrt(f_i^3 / (2 rho S))                             # eq (3), as printed
+    P_i = 8.9 sqrt(f_i^3)                                                 # eq (23), the paper's fit
 
-The paper fits gamma = 8.9 W/N^1.5 on its test bed (eq 23). Momentum theory gives the ideal
-gamma_ideal = 1 / sqrt(2 rho S); gamma / gamma_ideal is the inverse figure of merit.
+The bench carries the *combined* coefficient of eq (23), ``gamma_w_per_n1_5`` = gamma_paper /
+sqrt(2 rho S) (W/N^1.5: the 8.9 of eq 23, or the stand's fit), and computes P = gamma f^1.5 with it.
+Eq (3)'s own gamma is the loss factor over momentum theory's ideal rotor: for the 7-inch disk
+(S = pi 0.0889^2 m^2, rho = 1.225 kg/m^3) 1 / sqrt(2 rho S) = 4.055 W/N^1.5, so the paper's 8.9 is
+gamma_paper = 2.195, a figure of merit of 0.456 (``docs/model.md``, ``scripts/departures.py``).
 """
 
 from __future__ import annotations
@@ -34,7 +38,8 @@ def yaw_torque_n_m(thrust_n_: npt.ArrayLike, yaw_coeff_m: npt.ArrayLike) -> Floa
 
 
 def power_w(thrust_n_: npt.ArrayLike, gamma_w_per_n1_5: float, exponent: float = 1.5) -> FloatArray:
-    """Electrical power per rotor, P = gamma sqrt(f^3), eq (3); negative thrust counts as 0.
+    """Electrical power per rotor, P = gamma sqrt(f^3) with the combined coefficient of eq (23) (eq 3
+    with gamma / sqrt(2 rho S) folded into one number); negative thrust counts as 0.
 
     ``exponent`` k generalises the law to P = gamma f^k (a simulated plant's rotors may follow another)."""
     f = np.clip(np.asarray(thrust_n_, dtype=float), 0.0, None)
