@@ -402,6 +402,12 @@ CORPUS: list[Case] = [
     C("sweep --workers 0 -o out", "--workers", absent=("out",)),
     C("sweep --workers abc -o out", "--workers", absent=("out",)),
     C("sweep -o {bad}/afile", "afile"),
+    # mismatch (refused before any flight)
+    C("mismatch --plants {bad}/missing.toml", "--plants", "missing.toml", "cannot read"),
+    C("mismatch --plants {bad}/vehicle_truncated.toml", "--plants", "not valid TOML"),
+    C("mismatch --plants no_such_plant", "no_such_plant"),
+    C("mismatch --seed -1", "--seed"),
+    C("mismatch -o {bad}/afile", "afile"),
     # showcase
     C("showcase --out {bad}/afile", "not a folder"),
     # replay

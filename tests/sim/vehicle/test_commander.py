@@ -204,10 +204,10 @@ def test_battery_drains_with_the_rotor_power():
     s0 = veh.state
     veh.step(10_000)
     s1 = veh.state
-    power_w = veh.spec.battery.avionics_power_w + veh.spec.rotor.gamma_w_per_n1_5 * sum(
+    power_w = veh.plant.battery.avionics_power_w + veh.plant.rotor.gamma_w_per_n1_5 * sum(
         f**1.5 for f in s1.rotor_thrust_n
     )
-    drawn = (s0.battery_remaining - s1.battery_remaining) * veh.spec.battery.usable_energy_wh * 3600
+    drawn = (s0.battery_remaining - s1.battery_remaining) * veh.plant.battery.usable_energy_wh * 3600
     assert drawn == pytest.approx(power_w * 10.0, rel=0.02)
     assert s1.battery_voltage_v < s0.battery_voltage_v
     assert s1.battery_current_a * s1.battery_voltage_v == pytest.approx(power_w, rel=0.02)
