@@ -34,7 +34,7 @@ from bench.sim.lockstep_link import LockstepVehicle
 from bench.sim.vehicle.vehicle import SimVehicle
 from bench.telemetry.recorder import Recorder
 from bench.trials.monitor import MONITOR_HZ, Monitor, Progress
-from bench.trials.recording import flight_recorder
+from bench.trials.recording import flight_recorder, record_moments
 from bench.trials.script import Flight, fly
 from bench.trials.spec import TrialSpec, sim_spec_for
 from bench.trials.summary import trial_summary
@@ -82,8 +82,9 @@ def fly_lockstep(
 ) -> LockstepFlight:
     """Fly ``spec`` in lockstep on the simulated bench of :func:`~bench.trials.spec.sim_spec_for`.
 
-    ``record`` gets every simulator topic at 100 Hz, the commands and the companion's estimates and
-    decisions; ``params`` is the autopilot's parameter memory; ``on_step`` sees each companion step.
+    ``record`` gets every simulator topic at 100 Hz, the commands, the companion's estimates and
+    decisions and the trial's moments; ``params`` is the autopilot's parameter memory; ``on_step``
+    sees each companion step.
     """
     sim = build_sim(sim_spec_for(spec, params=params, noise=noise, links=()))
     vehicle = sim.vehicle
@@ -117,9 +118,12 @@ def fly_lockstep(
         ticks0, wall0 = round(vehicle.time_s / vehicle.dt_s), time.perf_counter()
         asyncio.run(_fly(f, link, task))
         wall_s = time.perf_counter() - wall0
+        summary = trial_summary(load_vehicle(), f, companion)
+        if rec is not None:
+            record_moments(rec, summary["moments"], t0_ns)
     ticks = round(vehicle.time_s / vehicle.dt_s) - ticks0
     run = LockstepRun(ticks, ticks * vehicle.dt_s, wall_s, vehicle.crashed)
-    return LockstepFlight(trial_summary(load_vehicle(), f, companion), f, companion, vehicle, run)
+    return LockstepFlight(summary, f, companion, vehicle, run)
 
 
 def _ticks(vehicle: SimVehicle, rate_hz: float) -> int:

@@ -89,10 +89,20 @@ class Monitor:
         f, spec = self.f, self.f.spec
         f.landed, f.armed = bool(s.landed), bool(s.armed)
         theta = tuple(s.theta_meas_rad)
+        true_tilt_rad = tilt_rad(s.true_q_wxyz)
         f.truth.append(
-            {"t_s": now, "mass_kg": s.mass_kg, "cog_xy_m": [s.cog_body_m[0], s.cog_body_m[1]], "theta_rad": list(theta)}
+            {
+                "t_s": now,
+                "mass_kg": s.mass_kg,
+                "cog_xy_m": [s.cog_body_m[0], s.cog_body_m[1]],
+                "theta_rad": list(theta),
+                "pos_ned_m": [float(v) for v in s.true_pos_ned_m],
+                "tilt_rad": true_tilt_rad,
+            }
         )
         if s.crashed is not None:
+            if f.crash is None:
+                f.crash = {"t_s": now, "phase": f.phase, "reason": str(s.crashed)}
             self.abort(f"crashed: {s.crashed}")
         home = s.home_pos_ned_m
         if math.hypot(s.pos_ned_m[0] - home[0], s.pos_ned_m[1] - home[1]) > spec.geofence_m:
@@ -100,7 +110,7 @@ class Monitor:
         if tilt_rad(s.q_wxyz) > self._tilt_max_rad and f.phase != "landed":  # what the autopilot estimates
             self.abort(f"tilt beyond limits.max_tilt_deg {spec.max_tilt_deg:g} deg")
         if f.phase == "hold":
-            f.hold.add(s.true_pos_ned_m, spec.hover_ned_m, s.rotor_thrust_n, theta, tilt_rad=tilt_rad(s.true_q_wxyz))
+            f.hold.add(s.true_pos_ned_m, spec.hover_ned_m, s.rotor_thrust_n, theta, tilt_rad=true_tilt_rad, t_s=now)
             f.hold.true_mass_kg = s.mass_kg
             f.hold.true_cog_xy_m = (s.cog_body_m[0], s.cog_body_m[1])
 
@@ -111,7 +121,8 @@ class Monitor:
         c = self.companion
         flight = c.last_flight if c is not None else None
         theta = c.theta_meas_rad if c is not None else X_CONFIG_RAD
-        self.f.hold.add(sample.pos_ned_m, self.f.spec.hover_ned_m, flight.rotor_thrust_n if flight else None, theta)
+        thrust = flight.rotor_thrust_n if flight else None
+        self.f.hold.add(sample.pos_ned_m, self.f.spec.hover_ned_m, thrust, theta, t_s=self.f.clock())
 
     def _companion(self, c: Companion) -> None:
         f = self.f

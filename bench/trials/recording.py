@@ -3,7 +3,10 @@
 * :class:`SnapshotDevice`: a :class:`bench.sim.sitl.SimDevice` that records :data:`SIM_TOPICS`
   (the truth) from the simulator's thread;
 * :func:`flight_recorder`: a :class:`Recorder` with the standard metadata (the vehicle TOML, the
-  calibration in use, the trial's spec, the firmware ``.params`` attached).
+  calibration in use, the trial's spec, the firmware ``.params`` attached);
+* :func:`record_moments`: the trial's moments (:func:`bench.trials.phases.moments`: take-off, morph,
+  hold, crash) on ``/log`` as the part ``trial.phases``, each ``NAME: detail`` at its own time, for the
+  dashboards to mark.
 """
 
 from __future__ import annotations
@@ -16,9 +19,11 @@ from typing import TYPE_CHECKING, Any
 
 from bench.sim.lockstep import SnapshotRecorder
 from bench.sim.mavlink.param_table import FIRMWARE_PARAMS
+from bench.telemetry import messages as m
 from bench.telemetry.metadata import standard_metadata
 from bench.telemetry.recorder import Recorder
 from bench.trials.calibration.store import calibration_metadata
+from bench.trials.phases import MOMENTS_LOG_NAME
 from bench.vehicles import vehicle_toml_text
 
 if TYPE_CHECKING:
@@ -26,6 +31,8 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
+#: the topic the trial's moments go on
+MOMENTS_TOPIC = "/log"
 #: what the simulator side records; the vehicle link records /vehicle/state, /vehicle/rotors, /vehicle/mode
 #: (``/arms/state`` comes from the companion's Dynamixel driver: what the servos report)
 SIM_TOPICS = ("/sim/truth_state", "/sim/truth", "/vehicle/controller", "/vehicle/setpoint")
@@ -73,3 +80,13 @@ def flight_recorder(path: Path, trial_spec: dict[str, Any]) -> Recorder:
         vehicle_toml_text(), calibration_metadata(), params_file=FIRMWARE_PARAMS, spec=trial_spec
     )
     return Recorder(path, metadata, attachments)
+
+
+def record_moments(recorder: Recorder, moments: list[dict[str, Any]], t0_ns: int) -> None:
+    """Each of ``moments`` ({"moment", "t_s", "detail"}, the flight's clock) on :data:`MOMENTS_TOPIC`,
+    stamped and logged at ``t0_ns`` (the recording's time of the flight's t = 0) plus its ``t_s``."""
+    for moment in moments:
+        t_ns = t0_ns + round(moment["t_s"] * 1e9)
+        msg = m.Log(level=m.Log.INFO, message=f"{moment['moment']}: {moment['detail']}", name=MOMENTS_LOG_NAME)
+        msg.timestamp.FromNanoseconds(t_ns)
+        recorder.write(MOMENTS_TOPIC, msg, t_ns)

@@ -59,9 +59,31 @@ class Flight:
     #: the simulator's last landed and armed state (None on a real vehicle)
     landed: bool | None = None
     armed: bool | None = None
+    #: every phase the flight entered, with when: (phase, t_s), in order (kept by setting ``phase``)
+    phase_log: list[tuple[str, float]] = field(default_factory=list)
+    #: when the take-off was commanded (after the arming), None before
+    takeoff_s: float | None = None
+    #: the crash, when the simulator saw one: {"t_s": flight time, "phase": the script's phase, "reason": ...}
+    crash: dict[str, Any] | None = None
+    #: when ``aborted`` was first set (kept by setting it)
+    aborted_s: float | None = None
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        super().__setattr__(name, value)
+        if name == "phase" and "phase_log" in self.__dict__:
+            self.phase_log.append((value, self.clock()))
+        elif name == "aborted" and value is not None and self.__dict__.get("aborted_s", 0.0) is None:
+            super().__setattr__("aborted_s", self.clock())
+
+    def __post_init__(self) -> None:
+        self.phase_log.append((self.phase, self.clock()))
 
     def event(self, name: str) -> None:
         self.events.append({"event": name, "t_s": self.clock()})
+
+    def phase_start_s(self, phase: str) -> float | None:
+        """When the flight first entered ``phase`` (None if it never did)."""
+        return next((t for p, t in self.phase_log if p == phase), None)
 
 
 async def hover(v: Vehicle, f: Flight) -> None:
@@ -122,6 +144,7 @@ async def _climb(v: Vehicle, f: Flight) -> None:
     spec = f.spec
     f.phase = "takeoff"
     await v.arm()
+    f.takeoff_s = f.clock()
     await v.takeoff(spec.takeoff_alt_m)
     points = [*spec.waypoints_ned_m, spec.hover_ned_m]
     for i, point in enumerate(points):

@@ -26,6 +26,7 @@ event with the estimate and the arms before and after it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -36,6 +37,7 @@ import numpy as np
 from bench.model.metrics import flight_time_min
 from bench.model.rotor import power_w
 from bench.model.vehicle import VehicleSpec
+from bench.trials import phases
 
 if TYPE_CHECKING:
     from bench.companion.decision import Companion
@@ -50,6 +52,8 @@ SETTLED_REL = 0.03
 class HoldSamples:
     """Samples over the hold, appended as the trial flies (any rate; the same instants for every list)."""
 
+    #: the flight time of each instant (s; empty where the caller gave none)
+    t_s: list[float] = field(default_factory=list)
     true_pos_ned_m: list[tuple[float, float, float]] = field(default_factory=list)
     setpoint_ned_m: list[tuple[float, float, float]] = field(default_factory=list)
     rotor_thrust_n: list[tuple[float, ...]] = field(default_factory=list)
@@ -63,6 +67,25 @@ class HoldSamples:
     est_mass_kg: float | None = None
     est_cog_xy_m: tuple[float, float] | None = None
 
+    def since(self, t0_s: float) -> HoldSamples:
+        """The samples at or after ``t0_s`` (all of them when they carry no times), the rest kept."""
+        if len(self.t_s) != len(self.true_pos_ned_m):
+            return self
+        keep = [i for i, t in enumerate(self.t_s) if t >= t0_s]
+
+        def pick(values: list[Any]) -> list[Any]:
+            return [values[i] for i in keep] if len(values) == len(self.t_s) else list(values)
+
+        return dataclasses.replace(
+            self,
+            t_s=pick(self.t_s),
+            true_pos_ned_m=pick(self.true_pos_ned_m),
+            setpoint_ned_m=pick(self.setpoint_ned_m),
+            rotor_thrust_n=pick(self.rotor_thrust_n),
+            theta_rad=pick(self.theta_rad),
+            tilt_rad=pick(self.tilt_rad),
+        )
+
     def add(
         self,
         true_pos_ned_m: Any,
@@ -71,8 +94,11 @@ class HoldSamples:
         theta_rad: Any,
         *,
         tilt_rad: float | None = None,
+        t_s: float | None = None,
     ) -> None:
         """One instant; ``rotor_thrust_n`` (``tilt_rad``) None where the thrusts (the attitude) are not known."""
+        if t_s is not None:
+            self.t_s.append(float(t_s))
         self.true_pos_ned_m.append(_vec3(true_pos_ned_m))
         self.setpoint_ned_m.append(_vec3(setpoint_ned_m))
         if rotor_thrust_n is not None:
@@ -137,7 +163,22 @@ def hold_summary(spec: VehicleSpec, s: HoldSamples) -> dict[str, Any]:
 
 
 #: the keys :func:`trial_summary` adds beside the hold's figures (everything else is :func:`hold_summary`'s)
-TRIAL_KEYS = ("kind", "vehicle", "seed", "hold", "companion", "events", "aborted", "landed", "armed", "recording")
+TRIAL_KEYS = (
+    "kind",
+    "vehicle",
+    "seed",
+    "hold",
+    "phases",
+    "moments",
+    "companion",
+    "events",
+    "outcome",
+    "crash",
+    "aborted",
+    "landed",
+    "armed",
+    "recording",
+)
 
 
 def hold_figures(summary: dict[str, Any]) -> dict[str, Any] | None:
@@ -155,13 +196,29 @@ def trial_summary(
     ``companion_t0_s`` is the companion's clock at the flight's t = 0 (its estimates are stamped on it).
     """
     out: dict[str, Any] = {"kind": f.spec.kind, "vehicle": f.spec.vehicle, "seed": f.spec.seed}
+    w = phases.windows(f, companion, companion_t0_s)
+    hold = f.hold.since(w.hold_start_s) if w.hold_start_s is not None else HoldSamples()
+    hold_phase: dict[str, Any] = phases.hold_window(w, len(hold.true_pos_ned_m))
     try:
-        out.update(hold_summary(spec, f.hold))
+        figures = hold_summary(spec, hold)
     except ValueError:
-        out["hold"] = "no samples: the trial ended before the hold"
+        why = "the arms still moved at the hold's end" if f.hold.true_pos_ned_m else "the trial ended before the hold"
+        out["hold"] = f"no samples: {why}"
+    else:
+        out.update(figures)
+        hold_phase.update(figures)
+    crash = phases.crash_outcome(f, w)
+    out["phases"] = {
+        "takeoff": phases.takeoff_figures(f, w),
+        "morph": phases.morph_figures(w),
+        "hold": hold_phase,
+    }
+    out["moments"] = phases.moments(f, w, crash)
     out["companion"] = companion_figures(companion, companion_t0_s)
     if f.spec.kind == "grasp":
         out["events"] = gripper_events(f, companion, companion_t0_s)
+    out["outcome"] = "crashed" if crash is not None else "aborted" if f.aborted else "ok"
+    out["crash"] = crash
     out["aborted"] = f.aborted
     out["landed"] = f.landed
     out["armed"] = f.armed

@@ -40,7 +40,7 @@ from bench.sim.attached import DxlBusDevice
 from bench.sim.sitl import Sitl
 from bench.telemetry.recorder import Recorder
 from bench.trials.monitor import MONITOR_HZ, Live, Monitor, Progress
-from bench.trials.recording import SnapshotDevice, flight_recorder
+from bench.trials.recording import SnapshotDevice, flight_recorder, record_moments
 from bench.trials.script import LANDING_PHASES, Flight, fly
 from bench.trials.spec import TrialSpec, sim_spec_for
 from bench.trials.summary import trial_summary
@@ -164,13 +164,14 @@ def run_trial(
     (:data:`MONITOR_HZ`), on the trial's own thread: it must return at once. ``sim_params`` is a
     ``.params`` file the simulated autopilot starts with (its parameter memory) instead of the firmware's.
     """
-    started_s = time.monotonic()
+    started_s, started_ns = time.monotonic(), time.time_ns()
     f = Flight(spec, clock=lambda: time.monotonic() - started_s)
     companions: list[Companion] = []
     with flight_recorder(record, {"trial": spec.kind, **spec.to_dict()}) as rec:
         where = _Bench(connect, arms, companion_link or DEFAULT_COMPANION_LINK, sim_params)
         asyncio.run(_run(f, rec, where, progress, companions, on_phase, control, live))
-    summary = trial_summary(load_vehicle(), f, companions[0] if companions else None, companion_t0_s=started_s)
+        summary = trial_summary(load_vehicle(), f, companions[0] if companions else None, companion_t0_s=started_s)
+        record_moments(rec, summary["moments"], started_ns)  # the recording's wall clock at the flight's t = 0
     summary["recording"] = str(record)
     return summary
 
