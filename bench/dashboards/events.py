@@ -7,6 +7,9 @@
   ``kill`` (``abort``); set_param and setpoint commands are too many to be moments and are left out;
 - ``mode:NAME`` the first time the autopilot enters a mode (``mode:OFFBOARD``);
 - ``arms`` per /arms/command, ``decision`` per /companion/morphology;
+- the trial's phases, from /log lines of the part ``trial.phases`` (``NAME: detail``, written after the
+  flight by :func:`bench.trials.recording.record_moments`): ``takeoff_start``, ``morph_start``,
+  ``morph_end``, ``hold_start``, ``hold_end``, ``crash``, ``abort``;
 - on the stand, one per /stand/command, named by its reason (``tare``, ``step 3 up r0`` ...).
 """
 
@@ -17,6 +20,7 @@ from dataclasses import dataclass
 from bench.dashboards.run_loader import Run
 from bench.errors import UserError
 from bench.telemetry import messages as m
+from bench.trials.phases import MOMENTS_LOG_NAME
 
 #: MAV_LANDED_STATE values that mean the vehicle has left the ground
 AIRBORNE_LANDED_STATES = (2, 3)
@@ -39,6 +43,14 @@ def command_event_name(name: str, args: list[float]) -> str:
     if name == "kill":
         return "abort"
     return name
+
+
+def trial_moment(line: m.Log) -> Event | None:
+    """The phase moment a /log line of the trial marks (its stamp), None for any other line."""
+    if line.name != MOMENTS_LOG_NAME:
+        return None
+    name, _, detail = line.message.partition(":")
+    return Event(name.strip(), line.timestamp.ToNanoseconds(), detail.strip())
 
 
 def run_events(run: Run) -> list[Event]:
@@ -68,6 +80,7 @@ def run_events(run: Run) -> list[Event]:
         found.append(Event(command_event_name(cmd.name, list(cmd.args)), int(stamp), cmd.result))
     for topic, name in (("/arms/command", "arms"), ("/companion/morphology", "decision")):
         found += [Event(name, int(stamp)) for stamp in run.stamps_ns(topic)]
+    found += [e for e in map(trial_moment, run.messages("/log", m.Log)) if e is not None]
     stand_commands = run.messages("/stand/command", m.StandCommand)
     found += [
         Event(c.reason, int(stamp)) for stamp, c in zip(run.stamps_ns("/stand/command"), stand_commands, strict=True)

@@ -10,7 +10,8 @@ no /sim/truth, older recordings no companion topics). What is drawn:
   the CoG (truth /sim/truth, estimate /companion/estimate), the whole trajectory, the setpoint;
 - series: rotor thrusts, arm angles commanded / measured / decided, mass and CoG estimate vs
   truth, position error per axis (/vehicle/controller), the rotors' electrical power by eq (3);
-- state lanes of the flight mode, the landed state, the trial's moments (grab, drop, abort ...)
+- state lanes of the flight mode, the landed state, the trial's moments (grab, drop, abort ...,
+  and the phases: take-off, morph start / end, hold start / end, crash, from /log's ``trial.phases`` lines)
   and the payload carried; the commands, /log and the companion's decisions as text.
 """
 
@@ -28,7 +29,7 @@ from google.protobuf.message import Message
 from bench.dashboards import layout as L
 from bench.dashboards import style
 from bench.dashboards.columns import Columns, Conversion, Static, Times
-from bench.dashboards.events import ROUTINE_COMMANDS, command_event_name
+from bench.dashboards.events import ROUTINE_COMMANDS, command_event_name, trial_moment
 from bench.dashboards.run_loader import Run
 from bench.dashboards.style import RunStyle
 from bench.model.geometry import X_CONFIG_RAD, pivot_positions_body_m, rotor_positions_body_m
@@ -453,6 +454,18 @@ def _events(run: Run, s: RunStyle, out: Conversion) -> None:
         )
     if run.has("/log"):
         lines = run.messages("/log", m.Log)
+        marks = [trial_moment(line) for line in lines]
+        phase_rows = np.array([e is not None for e in marks], dtype=np.bool_)
+        if phase_rows.any():
+            out.add(
+                Columns(
+                    L.TRIAL,
+                    rr.StateChange,
+                    run.times("/log").take(phase_rows),
+                    {"state": [s.name(e.name) for e in marks if e is not None]},
+                    source="/log",
+                )
+            )
         out.add(
             Columns(
                 L.LOG,

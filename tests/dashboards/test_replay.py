@@ -372,6 +372,12 @@ def test_a_lockstep_sim_recording(tmp_path: Path) -> None:
     assert len(rows) == figures["/vehicle/state"].count == (ticks - 1) // 10 + 1 + (ticks % 10 != 0)
     assert rows[0][1] == 0 and rows[-2][1] == (len(rows) - 2) * 10_000_000 and rows[-1][1] == ticks * 1_000_000
     assert L.ROTORS in entities and L.MASS_TRUTH in entities
+    # the trial's phases are marked on the trial lane at their own times (the flight's clock from its zero)
+    lane = entities[L.TRIAL]
+    marked = dict(zip((c[0] for c in lane.cells["StateChange:state"]), lane.times["StateChange:state"], strict=True))
+    for moment in flown.summary["moments"]:
+        assert marked[moment["moment"]][1] == pytest.approx(moment["t_s"] * 1e9, abs=1e6)
+    assert {"takeoff_start", "hold_start", "hold_end"} <= set(marked)
 
 
 def test_a_recovered_and_a_footer_less_recording(tmp_path: Path) -> None:
