@@ -122,7 +122,22 @@ def _table(summary: dict[str, Any]) -> None:
     def xyz(d: dict[str, float] | None) -> str:
         return "-" if d is None else " / ".join(f"{100 * d[a]:.1f}" for a in "xyz") + " cm"
 
+    phases = summary.get("phases") or {}
+    takeoff, morph, hold = phases.get("takeoff") or {}, phases.get("morph"), phases.get("hold") or {}
     rows = [
+        ("take-off: max tilt", _num(takeoff.get("tilt_max_deg"), "{:.1f} deg")),
+        ("take-off: altitude overshoot", _num(takeoff.get("altitude_overshoot_m"), "{:.1f} cm", scale=100.0)),
+        ("take-off to the hold", _num(takeoff.get("to_hold_s"), "{:.1f} s")),
+    ]
+    if morph is not None:
+        rows.append(("morph", f"{_num(morph.get('duration_s'), '{:.1f} s')}, {morph.get('moves', 0)} move(s)"))
+    rows.append(
+        ("hold measured", f"{_num(hold.get('duration_s'), '{:.1f} s')} of {_num(hold.get('window_s'), '{:.1f} s')}")
+    )
+    if summary.get("crash"):
+        crash = summary["crash"]
+        rows.append(("crashed", f"{crash['t_s']:.1f} s after the take-off command, in the {crash['phase']}"))
+    rows += [
         ("position error RMS x/y/z", xyz(summary.get("position_error_rms_m"))),
         ("position error max x/y/z", xyz(summary.get("position_error_max_m"))),
         ("thrust spread (max/min)", _num(summary.get("thrust_spread"), "{:.3f}")),
