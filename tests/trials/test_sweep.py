@@ -59,7 +59,13 @@ def test_every_run_has_a_record_a_row_and_the_figures(tiny: tuple[Path, list[str
     # the hover trial: the take-off, 14 s at the hover point, the landing
     assert all(r["outcome"] == "ok" and 14.0 + 2.0 < r["sim_time_s"] < 14.0 + 20.0 for r in rows)
     # 6 s of hold at the monitor's 20 Hz
-    assert all(json.loads(p.read_text())["hold"]["samples"] == 120 for p in (out / "runs").glob("*.json"))
+    records = [json.loads(p.read_text()) for p in (out / "runs").glob("*.json")]
+    assert all(r["hold"]["samples"] == 120 for r in records)
+    # each record has its take-off and morph; the morph (the morphing vehicle's, ~11 s) ends before this hold
+    for r in records:
+        assert r["phases"]["takeoff"]["tilt_max_deg"] > 0 and r["crash_phase"] is None
+        assert (r["phases"]["morph"] is None) == (r["key"]["variant"] == "fixed")
+        assert r["phases"]["hold"]["after_morph"] is False
     assert sorted(p.name for p in (out / "figures").glob("*.png")) == [
         "flight_time.png",
         "position_error.png",

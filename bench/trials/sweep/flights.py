@@ -5,8 +5,8 @@ figure's flight. Both fly their :class:`~bench.trials.spec.TrialSpec` with
 :func:`bench.trials.lockstep.fly_lockstep`: the trial's own script, monitor and summary (what
 ``bench trial`` flies, on the simulation's clock), the companion's decision object in the loop, the
 payload attached from the start and unknown to the firmware. The record keeps the summary's hold
-figures (``hold``), the companion's (``companion``) and the outcome; a crash is an outcome, not an
-error.
+figures (``hold``, measured after the morph), its take-off and morph (``phases``), the companion's
+(``companion``) and the outcome; a crash is an outcome (with its phase), not an error.
 
 Both return plain JSON-able dicts and depend only on their arguments (the lockstep simulation is
 deterministic: the same key and seed give the same numbers in any process, local or on Ray).
@@ -67,8 +67,17 @@ def fly_hover(key: RunKey, hover: TrialSpec) -> dict[str, Any]:
         "sim_time_s": run.sim_time_s,
         "wall_time_s": run.wall_time_s,
         "hold": hold,
+        "phases": _phases(flown.summary),
+        "crash_phase": flown.summary["crash"]["phase"] if flown.summary["crash"] else None,
         "companion": flown.summary["companion"],
     }
+
+
+def _phases(summary: dict[str, Any]) -> dict[str, Any]:
+    """The summary's take-off and morph, and where its hold was measured (its figures are ``hold``)."""
+    window = ("start_s", "end_s", "window_s", "duration_s", "after_morph")
+    phases = summary["phases"]
+    return {"takeoff": phases["takeoff"], "morph": phases["morph"], "hold": {k: phases["hold"][k] for k in window}}
 
 
 def fly_grasp(spec: TrialSpec) -> dict[str, Any]:
