@@ -3,7 +3,9 @@
 :meth:`Monitor.sample` is called about :data:`MONITOR_HZ` times a second of the flight's clock: by
 a task on the wall clock during a live trial, by a hook of the lockstep link during a batch flight.
 From the simulator's truth (when there is one) it fills the hold's samples (the ``hold`` phase
-only) and the truth series (mass, CoG, arm angles), and checks the abort conditions: a crash, the
+only, each with its time) and the truth series (mass, CoG, arm angles, position, tilt: the
+summary's take-off and morph come from it), notes a crash (:attr:`Flight.crash`, with its time and
+phase), and checks the abort conditions: a crash, the
 geofence (a drift beyond ``limits.geofence_m``), a tilt beyond ``limits.max_tilt_deg``. From the
 companion (when one runs here) it takes the last confident estimate in the hold and checks a servo
 fault, a lost companion link and a diverging estimate. An abort calls ``abort(reason)`` (the

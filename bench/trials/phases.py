@@ -8,8 +8,9 @@ take-off command (:attr:`Flight.takeoff_s`); the monitor the truth at every samp
   moved, or to the grab (a grasp), whichever is first: the largest true tilt, the altitude's
   overshoot above the target, the time to the hover point and to the hold, whether it crashed;
 * ``morph`` (a vehicle whose companion moves the arms; None otherwise): from the companion's first
-  usable estimate to the arms at rest at their last goal (within the companion's own
-  ``arrived_tol_rad``; at rest where they stopped when they never reached it), and the moves;
+  usable estimate (in a grasp: the first after the grab) to the arms at rest at the last goal
+  decided before the hold's end (within the companion's own ``arrived_tol_rad``; at rest where they
+  stopped when they never reached it), and those moves;
 * ``hold``: the script's ``hold`` phase, but starting no earlier than the morph's end, so the hold's
   figures never average over the arms' move; ``window_s`` is the hold the script flew,
   ``duration_s`` what is left of it.
@@ -72,13 +73,15 @@ def windows(f: Flight, companion: Companion | None, t0_s: float = 0.0) -> Window
     morph_start = morph_end = None
     moves = 0
     if morphs and companion is not None:
-        history = companion.history
-        morph_start = history[0].time_s - t0_s if history else None
-        goals = [(d.time_s - t0_s, d.theta_rad) for d in companion.decisions if d.move]
+        # the moves that shape the hold: those before its end (a grasp's arms move again after the drop)
+        until = next((t for t in (window_end, landing) if t is not None), math.inf)
+        goals = [(d.time_s - t0_s, d.theta_rad) for d in companion.decisions if d.move and d.time_s - t0_s < until]
         moves = len(goals)
+        # it starts with the first usable estimate, after the gripper event (a grab) that led to the moves
+        since = max((e["t_s"] for e in f.events if goals and e["t_s"] <= goals[0][0]), default=-math.inf)
+        morph_start = next((h.time_s - t0_s for h in companion.history if h.time_s - t0_s >= since), None)
         if goals:
             last_s, goal = goals[-1]
-            until = landing if landing is not None else math.inf
             morph_end = arms_at_rest_s([(t, th) for t, th in _theta_series(f) if t < until], last_s, goal)
     hold_start = window_start
     if window_start is not None and moves:
@@ -226,11 +229,12 @@ def crash_outcome(f: Flight, w: Windows) -> dict[str, Any] | None:
 def moments(f: Flight, w: Windows, crash: dict[str, Any] | None) -> list[dict[str, Any]]:
     """The trial's moments on the flight's clock, in time order: take-off, morph start and end, hold
     start and end, crash (or abort)."""
+    moved_it = w.hold_start_s is not None and w.window_start_s is not None and w.hold_start_s > w.window_start_s
     found = [
         ("takeoff_start", w.takeoff_s, "take-off commanded"),
         ("morph_start", w.morph_start_s if w.moves else None, "the companion's first usable estimate"),
         ("morph_end", w.morph_end_s, f"the arms at rest after {w.moves} move(s)"),
-        ("hold_start", w.hold_start_s, "the hold's figures start" + (" (after the morph)" if w.moves else "")),
+        ("hold_start", w.hold_start_s, "the hold's figures start" + (" (after the morph)" if moved_it else "")),
         ("hold_end", w.window_end_s if w.hold_start_s is not None else None, "the hold's figures end"),
     ]
     out = [{"moment": name, "t_s": t, "detail": detail} for name, t, detail in found if t is not None]

@@ -4,8 +4,9 @@
 :class:`~bench.devices.vehicle.base.Vehicle`, and nothing else: the MAVSDK link of a live trial
 (:mod:`bench.trials.trial`, wall clock), the lockstep link of a batch flight
 (:mod:`bench.trials.lockstep`, the simulation's own clock; the sweep flies this way) and a replay of
-a recording. They tell the monitor where they are through :attr:`Flight.phase` and the gripper
-moments through :attr:`Flight.events`; what the flight measured is the monitor's
+a recording. They tell the monitor where they are through :attr:`Flight.phase` (each change kept,
+with its time, in :attr:`Flight.phase_log`), the take-off command through :attr:`Flight.takeoff_s`
+and the gripper moments through :attr:`Flight.events`; what the flight measured is the monitor's
 (:mod:`bench.trials.monitor`) and the summary's (:mod:`bench.trials.summary`).
 
 A hover: arm, take off to ``takeoff_alt_m``, fly the waypoints, go to the hover point in OFFBOARD,
@@ -51,8 +52,8 @@ class Flight:
     aborted: str | None = None
     #: the gripper moments: {"event": "grab" | "drop", "t_s": ...}
     events: list[dict[str, Any]] = field(default_factory=list)
-    #: the simulator's truth at every monitor sample: t_s, mass_kg, cog_xy_m and the measured arm
-    #: angles theta_rad (empty on a real vehicle)
+    #: the simulator's truth at every monitor sample: t_s, mass_kg, cog_xy_m, the measured arm
+    #: angles theta_rad, the true pos_ned_m and tilt_rad (empty on a real vehicle)
     truth: list[dict[str, Any]] = field(default_factory=list)
     #: the flight link's telemetry stopped (set before the abort)
     link_lost: bool = False

@@ -19,7 +19,14 @@ the lockstep flight (``bench sim --lockstep``) and the sweep (``bench sweep``), 
 * ``mass_error_rel``, ``cog_error_m``: the companion's last confident estimate in the hold against
   the truth (None where either is unknown).
 
-:func:`trial_summary` adds the trial's outcome (``aborted``, ``landed``, ``armed``), the companion's
+The hold is the script's ``hold`` phase from the moment the arms are at rest at their last goal:
+when the companion moved them inside the window, the figures start after the move
+(:mod:`bench.trials.phases`), and ``phases["hold"]`` says where they start and how long they cover
+(``duration_s`` of the ``window_s`` flown).
+
+:func:`trial_summary` adds the flight in phases (``phases``: ``takeoff``, ``morph``, ``hold``; and
+``moments``, their times), the trial's outcome (``outcome``: ok / aborted / crashed, ``crash``: its
+time from the take-off command and its phase, ``aborted``, ``landed``, ``armed``), the companion's
 figures (``companion``: its first usable estimate, its arm moves) and, for a grasp, each gripper
 event with the estimate and the arms before and after it.
 """
@@ -68,13 +75,19 @@ class HoldSamples:
     est_cog_xy_m: tuple[float, float] | None = None
 
     def since(self, t0_s: float) -> HoldSamples:
-        """The samples at or after ``t0_s`` (all of them when they carry no times), the rest kept."""
+        """The samples at or after ``t0_s`` (all of them when they carry no times), the rest kept.
+
+        A list with fewer entries than instants (the thrusts before a real vehicle's first) keeps
+        its latest entries, as many as instants are kept at most: they were appended in time order.
+        """
         if len(self.t_s) != len(self.true_pos_ned_m):
             return self
         keep = [i for i, t in enumerate(self.t_s) if t >= t0_s]
 
         def pick(values: list[Any]) -> list[Any]:
-            return [values[i] for i in keep] if len(values) == len(self.t_s) else list(values)
+            if len(values) == len(self.t_s):
+                return [values[i] for i in keep]
+            return list(values[len(values) - min(len(keep), len(values)) :])
 
         return dataclasses.replace(
             self,

@@ -195,3 +195,14 @@ def test_the_phases_are_in_the_service_job_result(tmp_path: Path, monkeypatch: p
     assert set(result["phases"]) == {"takeoff", "morph", "hold"}
     assert result["phases"]["hold"]["after_morph"] is True and result["phases"]["takeoff"]["tilt_max_deg"] > 0
     assert [mo["moment"] for mo in result["moments"]][:2] == ["takeoff_start", "morph_start"]
+
+
+def test_a_grasp_holds_after_the_carry_s_morph_not_the_moves_after_the_drop() -> None:
+    flown = fly_lockstep(TrialSpec(kind="grasp"))
+    s, f = flown.summary, flown.flight
+    moves = [d.time_s for d in flown.companion.decisions if d.move]
+    drop = next(e["t_s"] for e in f.events if e["event"] == "drop")
+    assert any(t > drop for t in moves)  # the arms move again once the object is gone
+    morph, hold = s["phases"]["morph"], s["phases"]["hold"]
+    assert morph["moves"] == sum(t < drop for t in moves) and morph["end_s"] <= hold["start_s"] < drop
+    assert hold["samples"] > 0 and s["thrust_spread"] < 1.05

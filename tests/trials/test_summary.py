@@ -36,3 +36,14 @@ def test_summary_without_samples_or_truth():
     s.add((0, 0, -2), (0, 0, -2), (7, 7, 7, 7), (0.7, 0.7, 0.7, 0.7))
     out = hold_summary(SPEC, s)
     assert out["mass_error_rel"] is None and out["cog_error_m"] is None
+
+
+def test_samples_since_a_time_keep_the_later_instants():
+    s = HoldSamples()
+    for k in range(4):
+        thrust = (7.0 + k,) * 4 if k >= 1 else None  # a real vehicle: no thrusts at the first instant
+        s.add((0, 0, -2), (0, 0, -2), thrust, (0.7,) * 4, t_s=float(k))
+    later = s.since(2.0)
+    assert later.t_s == [2.0, 3.0] and len(later.true_pos_ned_m) == 2
+    assert later.rotor_thrust_n == [(9.0,) * 4, (10.0,) * 4]
+    assert HoldSamples().since(1.0).t_s == []
