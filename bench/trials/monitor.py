@@ -3,7 +3,9 @@
 :meth:`Monitor.sample` is called about :data:`MONITOR_HZ` times a second of the flight's clock: by
 a task on the wall clock during a live trial, by a hook of the lockstep link during a batch flight.
 From the simulator's truth (when there is one) it fills the hold's samples (the ``hold`` phase
-only) and the truth series (mass, CoG, arm angles), and checks the abort conditions: a crash, the
+only, each with its time) and the truth series (mass, CoG, arm angles, position, tilt: the
+summary's take-off and morph come from it), notes a crash (:attr:`Flight.crash`, with its time and
+phase), and checks the abort conditions: a crash, the
 geofence (a drift beyond ``limits.geofence_m``), a tilt beyond ``limits.max_tilt_deg``. From the
 companion (when one runs here) it takes the last confident estimate in the hold and checks a servo
 fault, a lost companion link and a diverging estimate. An abort calls ``abort(reason)`` (the
@@ -89,10 +91,20 @@ class Monitor:
         f, spec = self.f, self.f.spec
         f.landed, f.armed = bool(s.landed), bool(s.armed)
         theta = tuple(s.theta_meas_rad)
+        true_tilt_rad = tilt_rad(s.true_q_wxyz)
         f.truth.append(
-            {"t_s": now, "mass_kg": s.mass_kg, "cog_xy_m": [s.cog_body_m[0], s.cog_body_m[1]], "theta_rad": list(theta)}
+            {
+                "t_s": now,
+                "mass_kg": s.mass_kg,
+                "cog_xy_m": [s.cog_body_m[0], s.cog_body_m[1]],
+                "theta_rad": list(theta),
+                "pos_ned_m": [float(v) for v in s.true_pos_ned_m],
+                "tilt_rad": true_tilt_rad,
+            }
         )
         if s.crashed is not None:
+            if f.crash is None:
+                f.crash = {"t_s": now, "phase": f.phase, "reason": str(s.crashed)}
             self.abort(f"crashed: {s.crashed}")
         home = s.home_pos_ned_m
         if math.hypot(s.pos_ned_m[0] - home[0], s.pos_ned_m[1] - home[1]) > spec.geofence_m:
@@ -100,7 +112,7 @@ class Monitor:
         if tilt_rad(s.q_wxyz) > self._tilt_max_rad and f.phase != "landed":  # what the autopilot estimates
             self.abort(f"tilt beyond limits.max_tilt_deg {spec.max_tilt_deg:g} deg")
         if f.phase == "hold":
-            f.hold.add(s.true_pos_ned_m, spec.hover_ned_m, s.rotor_thrust_n, theta, tilt_rad=tilt_rad(s.true_q_wxyz))
+            f.hold.add(s.true_pos_ned_m, spec.hover_ned_m, s.rotor_thrust_n, theta, tilt_rad=true_tilt_rad, t_s=now)
             f.hold.true_mass_kg = s.mass_kg
             f.hold.true_cog_xy_m = (s.cog_body_m[0], s.cog_body_m[1])
 
@@ -111,7 +123,8 @@ class Monitor:
         c = self.companion
         flight = c.last_flight if c is not None else None
         theta = c.theta_meas_rad if c is not None else X_CONFIG_RAD
-        self.f.hold.add(sample.pos_ned_m, self.f.spec.hover_ned_m, flight.rotor_thrust_n if flight else None, theta)
+        thrust = flight.rotor_thrust_n if flight else None
+        self.f.hold.add(sample.pos_ned_m, self.f.spec.hover_ned_m, thrust, theta, t_s=self.f.clock())
 
     def _companion(self, c: Companion) -> None:
         f = self.f

@@ -4,8 +4,9 @@
 :class:`~bench.devices.vehicle.base.Vehicle`, and nothing else: the MAVSDK link of a live trial
 (:mod:`bench.trials.trial`, wall clock), the lockstep link of a batch flight
 (:mod:`bench.trials.lockstep`, the simulation's own clock; the sweep flies this way) and a replay of
-a recording. They tell the monitor where they are through :attr:`Flight.phase` and the gripper
-moments through :attr:`Flight.events`; what the flight measured is the monitor's
+a recording. They tell the monitor where they are through :attr:`Flight.phase` (each change kept,
+with its time, in :attr:`Flight.phase_log`), the take-off command through :attr:`Flight.takeoff_s`
+and the gripper moments through :attr:`Flight.events`; what the flight measured is the monitor's
 (:mod:`bench.trials.monitor`) and the summary's (:mod:`bench.trials.summary`).
 
 A hover: arm, take off to ``takeoff_alt_m``, fly the waypoints, go to the hover point in OFFBOARD,
@@ -51,17 +52,39 @@ class Flight:
     aborted: str | None = None
     #: the gripper moments: {"event": "grab" | "drop", "t_s": ...}
     events: list[dict[str, Any]] = field(default_factory=list)
-    #: the simulator's truth at every monitor sample: t_s, mass_kg, cog_xy_m and the measured arm
-    #: angles theta_rad (empty on a real vehicle)
+    #: the simulator's truth at every monitor sample: t_s, mass_kg, cog_xy_m, the measured arm
+    #: angles theta_rad, the true pos_ned_m and tilt_rad (empty on a real vehicle)
     truth: list[dict[str, Any]] = field(default_factory=list)
     #: the flight link's telemetry stopped (set before the abort)
     link_lost: bool = False
     #: the simulator's last landed and armed state (None on a real vehicle)
     landed: bool | None = None
     armed: bool | None = None
+    #: every phase the flight entered, with when: (phase, t_s), in order (kept by setting ``phase``)
+    phase_log: list[tuple[str, float]] = field(default_factory=list)
+    #: when the take-off was commanded (after the arming), None before
+    takeoff_s: float | None = None
+    #: the crash, when the simulator saw one: {"t_s": flight time, "phase": the script's phase, "reason": ...}
+    crash: dict[str, Any] | None = None
+    #: when ``aborted`` was first set (kept by setting it)
+    aborted_s: float | None = None
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        super().__setattr__(name, value)
+        if name == "phase" and "phase_log" in self.__dict__:
+            self.phase_log.append((value, self.clock()))
+        elif name == "aborted" and value is not None and self.__dict__.get("aborted_s", 0.0) is None:
+            super().__setattr__("aborted_s", self.clock())
+
+    def __post_init__(self) -> None:
+        self.phase_log.append((self.phase, self.clock()))
 
     def event(self, name: str) -> None:
         self.events.append({"event": name, "t_s": self.clock()})
+
+    def phase_start_s(self, phase: str) -> float | None:
+        """When the flight first entered ``phase`` (None if it never did)."""
+        return next((t for p, t in self.phase_log if p == phase), None)
 
 
 async def hover(v: Vehicle, f: Flight) -> None:
@@ -122,6 +145,7 @@ async def _climb(v: Vehicle, f: Flight) -> None:
     spec = f.spec
     f.phase = "takeoff"
     await v.arm()
+    f.takeoff_s = f.clock()
     await v.takeoff(spec.takeoff_alt_m)
     points = [*spec.waypoints_ned_m, spec.hover_ned_m]
     for i, point in enumerate(points):
