@@ -28,8 +28,9 @@ from bench.trials.spec import TrialSpec
 from bench.trials.summary import hold_figures, hold_summary
 from bench.vehicles import load_vehicle
 
-#: 10 s at the hover point from the moment it is reached: the morph (from ~7.5 s) falls inside it
-MORPHING = TrialSpec(payload_mass_kg=1.0, payload_at_m=(0.0, 0.15), hover_s=10.0, settle_hold_s=0.0)
+#: 10 s at the hover point from the moment it is reached: the morph (from ~7.5 s) falls inside it (the
+#: hover estimator waits for the hover; the dynamic one estimates in the climb and morphs before it)
+MORPHING = TrialSpec(payload_mass_kg=1.0, payload_at_m=(0.0, 0.15), hover_s=10.0, settle_hold_s=0.0, estimator="hover")
 #: the fixed X, its take-off tilt allowed past the default 35 deg abort
 FIXED = TrialSpec(vehicle="fixed", payload_mass_kg=1.0, payload_at_m=(0.0, 0.20), hover_s=3.0, max_tilt_deg=60.0)
 
@@ -167,7 +168,8 @@ def test_the_phases_are_in_the_cli_json(tmp_path: Path, monkeypatch: pytest.Monk
     assert result.exit_code == 0, result.output
     out = json.loads(result.stdout)
     assert set(out["phases"]) == {"takeoff", "morph", "hold"} and out["outcome"] == "ok"
-    assert out["phases"]["hold"]["after_morph"] is True and out["phases"]["morph"]["moves"] >= 1
+    assert out["phases"]["morph"]["moves"] >= 1
+    assert out["phases"]["hold"]["start_s"] >= out["phases"]["morph"]["end_s"]  # the hold comes after the move
     assert out["mean_power_w"] == out["phases"]["hold"]["mean_power_w"]
     table = CliRunner().invoke(app, [*args, "--record", str(tmp_path / "u.mcap")])
     assert table.exit_code == 0 and "take-off: max tilt" in table.stdout and "hold measured" in table.stdout
@@ -193,7 +195,8 @@ def test_the_phases_are_in_the_service_job_result(tmp_path: Path, monkeypatch: p
     assert done["status"] == "succeeded", done
     result = done["result"]
     assert set(result["phases"]) == {"takeoff", "morph", "hold"}
-    assert result["phases"]["hold"]["after_morph"] is True and result["phases"]["takeoff"]["tilt_max_deg"] > 0
+    phases = result["phases"]
+    assert phases["hold"]["start_s"] >= phases["morph"]["end_s"] and phases["takeoff"]["tilt_max_deg"] > 0
     assert [mo["moment"] for mo in result["moments"]][:2] == ["takeoff_start", "morph_start"]
 
 
