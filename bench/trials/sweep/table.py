@@ -2,7 +2,10 @@
 
 Columns (units in the names; empty where a crashed run has no hold): the key (``run_id``,
 ``variant``, ``solver``, ``gains``, ``airframe``, ``controller``, ``direction``, ``distance_m``, ``payload_x_m``,
-``payload_y_m``, ``seed``), the outcome (``outcome``, ``crashed``, ``crashed_at_s``), the hold's
+``payload_y_m``, ``seed``), the outcome (``outcome``, ``crashed``, ``crashed_at_s``, ``crash_phase``), the take-off's
+(``takeoff_tilt_max_deg``, ``takeoff_overshoot_m``) and the morph's (``morph_s`` from the first
+estimate to the arms at rest, ``morphed_after_takeoff_s`` from the take-off command to the arms at
+rest: the morphed hold) figures (:mod:`bench.trials.phases`), the hold's
 figures of :func:`bench.trials.summary.hold_summary` (``pos_err_rms_{x,y,z}_m``,
 ``pos_err_rms_3d_m``, ``pos_err_max_{x,y,z}_m``, ``thrust_{1..4}_n``, ``thrust_spread``,
 ``mean_power_w``, ``flight_time_min``, ``theta_{1..4}_deg``, ``mass_error_rel``, ``cog_error_m``,
@@ -37,6 +40,11 @@ COLUMNS: tuple[str, ...] = (
     "outcome",
     "crashed",
     "crashed_at_s",
+    "crash_phase",
+    "takeoff_tilt_max_deg",
+    "takeoff_overshoot_m",
+    "morph_s",
+    "morphed_after_takeoff_s",
     *(f"pos_err_rms_{a}_m" for a in AXES),
     "pos_err_rms_3d_m",
     *(f"pos_err_max_{a}_m" for a in AXES),
@@ -75,12 +83,21 @@ def row_of(record: dict[str, Any]) -> dict[str, Any]:
         outcome=record["outcome"],
         crashed=record["crashed"],
         crashed_at_s=record["crashed_at_s"],
+        crash_phase=record.get("crash_phase"),
         first_estimate_s=record["companion"]["first_estimate_s"],
         arm_moves=record["companion"]["arm_moves"],
         sim_time_s=record["sim_time_s"],
         wall_time_s=record["wall_time_s"],
         real_time_factor=record["sim_time_s"] / record["wall_time_s"] if record["wall_time_s"] > 0 else math.inf,
     )
+    phases = record.get("phases") or {}
+    takeoff, morph = phases.get("takeoff"), phases.get("morph")
+    if takeoff is not None:
+        row.update(takeoff_tilt_max_deg=takeoff["tilt_max_deg"], takeoff_overshoot_m=takeoff["altitude_overshoot_m"])
+    if morph is not None and morph["end_s"] is not None:
+        row["morph_s"] = morph["duration_s"]
+        if takeoff is not None:
+            row["morphed_after_takeoff_s"] = morph["end_s"] - takeoff["start_s"]
     if hold is not None:
         for a in AXES:
             row[f"pos_err_rms_{a}_m"] = hold["position_error_rms_m"][a]
