@@ -86,6 +86,10 @@ class Policy:
     diverge_mass_kg: float = 1.0
     #: ``solver="paper"``: eq (10) steps taken for each new estimate, from the previous answer
     paper_steps: int = 5
+    #: the arms start a move only while the vehicle is this calm (tilt, largest body rate): an estimate
+    #: in the take-off's transient may be good, but moving the arms in it tips the vehicle over
+    move_tilt_max_rad: float = math.radians(15.0)
+    move_rate_max_rad_s: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -208,6 +212,32 @@ class Companion:
         self.faulted_arms = tuple(sample.faulted_arms)
         self.estimator.on_arms(sample)
 
+    def prime(self, est: WindowEstimate, now_s: float) -> Step:
+        """Start from an estimate carried over from an earlier flight (on the ground, before arming).
+
+        The morphology for its payload becomes the goal and ``est`` the basis the flight's own
+        estimates are weighed against; once the arms have arrived the next :meth:`step` pushes the
+        model (adaptive mode), as after any move. This is the between-flights step: a payload the
+        vehicle carried before is known at take-off, where no estimator can see it (the feet carry
+        the load until lift-off).
+        """
+        out = Step()
+        if self.mode not in MORPHING_MODES:
+            return out
+        result = self._solve(self.payload_of(est) or Payload.none())
+        self.last_good = self.basis = est
+        self._result = result
+        self.goal_rad = tuple(float(t) for t in result.theta_rad)
+        self._arrived_pending = True
+        out.move_rad = self.goal_rad
+        out.decision = self._record(now_s, True, "carried over from the previous flight", result, 0.0)
+        return out
+
+    @property
+    def settling(self) -> bool:
+        """The arms are on their way to a goal, or the model for it is still to be pushed."""
+        return self._arrived_pending
+
     def on_link(self, ok: bool) -> None:
         self.link_ok = ok
 
@@ -280,7 +310,7 @@ class Companion:
         return Payload(float(e.payload_mass_kg), (float(e.payload_pos_body_m[0]), float(e.payload_pos_body_m[1])))
 
     def _decide(self, now_s: float, est: WindowEstimate, out: Step) -> None:
-        if self.moving or self._arrived_pending:
+        if self.moving or self._arrived_pending or not self._calm():
             return
         p = self.policy
         payload = self.payload_of(est)
@@ -319,6 +349,14 @@ class Companion:
             return result
         warm = None if self._result is None else np.asarray(self._result.theta_rad)
         return optimal_morphology(self.spec, payload, warm_start=warm)
+
+    def _calm(self) -> bool:
+        """Whether the vehicle is steady enough for the arms to start moving (:class:`Policy`)."""
+        s = self.last_flight
+        if s is None:
+            return False
+        p = self.policy
+        return s.tilt_rad <= p.move_tilt_max_rad and max(abs(w) for w in s.rates_body_rad_s) <= p.move_rate_max_rad_s
 
     def _why_move(self, est: WindowEstimate, saving_w: float, power_here_w: float) -> str:
         p = self.policy

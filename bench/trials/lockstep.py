@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from bench.companion.decision import Companion, Step
+from bench.companion.estimator import WindowEstimate
 from bench.companion.lockstep import LockstepCompanion
 from bench.devices.vehicle.base import FlightLimits
 from bench.errors import BenchError
@@ -42,6 +43,8 @@ from bench.vehicles import load_vehicle
 
 #: a recording gets a snapshot of every simulator topic every this many 1 ms ticks (100 Hz)
 RECORD_EVERY = 10
+#: with a prior estimate, the arms have this long (simulated) on the ground to reach its morphology
+PRIME_TIMEOUT_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -80,6 +83,7 @@ def fly_lockstep(
     plant: Path | None = None,
     progress: Progress | None = None,
     on_step: Callable[[Step], None] | None = None,
+    prior: WindowEstimate | None = None,
 ) -> LockstepFlight:
     """Fly ``spec`` in lockstep on the simulated bench of :func:`~bench.trials.spec.sim_spec_for`.
 
@@ -87,7 +91,9 @@ def fly_lockstep(
     decisions and the trial's moments; ``params`` is the autopilot's parameter memory; ``on_step``
     sees each companion step. ``plant`` is the vehicle file of the simulated physics (None: the
     paper's): the companion keeps the paper's model, and the summary (its truth, its power by the
-    rotors' own law) is the plant's.
+    rotors' own law) is the plant's. ``prior`` is an estimate carried over from an earlier flight
+    (:meth:`Companion.prime`): the arms go to its morphology and the model is pushed on the ground,
+    before the script arms (at most :data:`PRIME_TIMEOUT_S` of simulated time).
     """
     sim = build_sim(sim_spec_for(spec, params=params, noise=noise, links=(), plant=plant))
     vehicle = sim.vehicle
@@ -124,6 +130,8 @@ def fly_lockstep(
             t0_ns=t0_ns,
         )
         ticks0, wall0 = round(vehicle.time_s / vehicle.dt_s), time.perf_counter()
+        if prior is not None:
+            _prime(vehicle, loop, prior)
         asyncio.run(_fly(f, link, task))
         wall_s = time.perf_counter() - wall0
         summary = trial_summary(vehicle.plant, f, companion)
@@ -132,6 +140,18 @@ def fly_lockstep(
     ticks = round(vehicle.time_s / vehicle.dt_s) - ticks0
     run = LockstepRun(ticks, ticks * vehicle.dt_s, wall_s, vehicle.crashed)
     return LockstepFlight(summary, f, companion, vehicle, run)
+
+
+def _prime(vehicle: SimVehicle, loop: LockstepCompanion, prior: WindowEstimate) -> None:
+    """Move the arms to the prior's morphology and let the companion push the model, on the ground."""
+    step = loop.companion.prime(prior, vehicle.time_s)
+    if step.move_rad is not None:
+        vehicle.command_arms(step.move_rad)
+    every = _ticks(vehicle, loop.rate_hz)
+    end_s = vehicle.time_s + PRIME_TIMEOUT_S
+    while loop.companion.settling and vehicle.time_s < end_s:
+        vehicle.step(every)
+        loop.poll(vehicle)
 
 
 def _ticks(vehicle: SimVehicle, rate_hz: float) -> int:
