@@ -249,3 +249,79 @@ def test_a_diverging_estimate_keeps_the_last_good_one():
     step = c.step(5.6)
     assert step.estimate is not None and not step.estimate.valid and "diverged" in step.estimate.note
     assert c.last_good is good
+
+
+def test_morph_mode_moves_the_arms_but_pushes_no_model():
+    """The paper's middle vehicle: the arms follow the estimate, the controller keeps its nominal X."""
+    c = Companion(SPEC, "morph")
+    moves, theta = _drive(c, _payload_world(1.0, (0.0, 0.15)), 10.0)
+    assert moves and np.max(np.abs(np.degrees(theta) - 45.0)) > 20.0
+    pushed = []
+    for k in range(100):  # the arms have arrived: an adaptive companion would push its model now
+        t = 10.0 + k * DT_S
+        c.on_arms(arms(t, theta))
+        c.on_flight(flight(t, _payload_world(1.0, (0.0, 0.15))(t, theta)))
+        pushed.append(c.step(t).push)
+    assert pushed == [None] * 100
+    # the adaptive companion, on the same flight, pushes its model (so the check above can fail)
+    adaptive = Companion(SPEC)
+    theta, pushes = X_RAD, 0
+    for k in range(1000):
+        t = k * DT_S
+        adaptive.on_arms(arms(t, theta))
+        adaptive.on_flight(flight(t, _payload_world(1.0, (0.0, 0.15))(t, theta)))
+        step = adaptive.step(t)
+        theta = np.asarray(step.move_rad) if step.move_rad is not None else theta
+        pushes += step.push is not None and "MQ_MASS" in step.push
+    assert pushes >= 1
+
+
+def test_the_paper_solver_steps_from_its_previous_answer_to_eq_10s_fixed_point():
+    """Eq (10) in time: the first move is a few steps from X, later ones continue to where eq (10) stops."""
+    from bench.model.morphology import optimal_morphology
+    from bench.model.vehicle import Payload
+
+    payload = Payload(1.0, (0.0, 0.15))
+    policy = Policy(paper_steps=1, min_saving_rel=0.0005)
+    c = Companion(SPEC, solver="paper", policy=policy)
+    moves, theta = _drive(c, _payload_world(1.0, (0.0, 0.15)), 30.0)
+    first = np.asarray(moves[0][1].theta_rad)
+    converged = optimal_morphology(SPEC, c.payload_of(c.last_good), method="paper").theta_rad
+    one_step = optimal_morphology(SPEC, payload, method="paper", max_iter=1).theta_rad
+    assert np.degrees(np.max(np.abs(first - one_step))) < 2.0  # one step of eq (10) from X
+    assert np.degrees(np.max(np.abs(first - converged))) > 5.0  # ... which is not yet its answer
+    assert len(moves) >= 2 and np.degrees(np.max(np.abs(theta - converged))) < 1.0
+    # the exact solver's answer is elsewhere on the diagonal, where eq (10) stops short (docs/results.md)
+    diag = Payload(1.0, (0.15 / math.sqrt(2), 0.15 / math.sqrt(2)))
+    gap = optimal_morphology(SPEC, diag, method="paper").theta_rad - optimal_morphology(SPEC, diag).theta_rad
+    assert np.degrees(np.max(np.abs(gap))) > 10.0
+
+
+def test_a_prior_estimate_morphs_and_pushes_on_the_ground():
+    flown = Companion(SPEC)
+    _drive(flown, _payload_world(1.0, (0.0, 0.15)), 10.0)
+    prior = flown.last_good
+    assert prior is not None
+    c = Companion(SPEC)
+    step = c.prime(prior, 0.0)
+    assert step.move_rad is not None and c.settling
+    goal = np.asarray(step.move_rad)
+    assert np.degrees(np.max(np.abs(goal - np.asarray(flown.decisions[-1].theta_rad)))) < 1.0
+    c.on_arms(arms(0.5, goal))
+    c.on_flight(flight(0.5, np.zeros(4), airborne=False))
+    pushed = c.step(0.5).push
+    assert pushed is not None and pushed["MQ_MASS"] == pytest.approx(prior.estimate.mass_kg, rel=1e-3)
+    assert not c.settling
+
+
+def test_the_arms_wait_for_a_calm_vehicle():
+    world = _payload_world(1.0, (0.0, 0.15))
+    c = Companion(SPEC)
+    for k in range(300):  # a good estimate, but the vehicle rolls 25 deg (a take-off's transient)
+        t = k * DT_S
+        c.on_arms(arms(t, X_RAD))
+        c.on_flight(flight(t, world(t, X_RAD), tilt_deg=25.0))
+        assert c.step(t).move_rad is None
+    assert c.last_good is not None
+    moves, _ = _drive(c, world, 2.0, t0=6.0)  # level again: the move comes
+    assert moves
