@@ -28,10 +28,10 @@ def test_a_short_sweep_on_two_plants() -> None:
     assert heavy.mass_error_pct is not None and heavy.cog_error_mm is not None
     assert heavy.mass_error_pct != 0.0 and heavy.cog_error_mm > 0.0
     # the thrusts weigh the plant's 0.138 kg of extra arm mass; the model puts it on the payload (the
-    # same seed's estimator bias, a few per cent of the 1 kg payload, is in both runs and cancels)
+    # same seed's estimator bias is in both runs and cancels)
     assert heavy.payload_mass_error_pct is not None and paper.payload_mass_error_pct is not None
     assert heavy.payload_mass_error_pct - paper.payload_mass_error_pct == pytest.approx(13.8, abs=1.0)
-    assert abs(paper.payload_mass_error_pct) < 3.0
+    assert abs(paper.payload_mass_error_pct) < 1.0
     # 0.138 kg more to carry: the plant's true optimum costs more than the paper's
     assert heavy.optimum_power_w > paper.optimum_power_w
     table = mismatch_table(rows)

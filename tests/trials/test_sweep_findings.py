@@ -1,12 +1,16 @@
-"""What docs/results.md reports of the grid, pinned on the grid's own runs (the paper's flight settings).
+"""What docs/results.md reports of the paper's experiment, pinned on flights of the grid's own settings.
 
-* The paper's control claim, where it holds here: with 1 kg at 20 cm on +y the adaptive controller
-  (morphing, the companion in the loop) holds position more tightly than the conventional one
-  (``morphing-at-x``: the morphing frame held at X) on every seed; at 20 cm on +x only in the mean over the seeds.
-* Where the simulation departs from the paper: at 20 cm on the diagonal the X configuration does
-  not crash but rocks in a limit cycle; no rotor saturates; with the true mass model in the
-  controller the same X holds still; and the companion, whose hover gates reject the rocking,
-  never estimates, so the morphing vehicle stays at X.
+* Which vehicle crashes where, at which gains: with 1 kg at 20 cm on an axis and the rate loop's
+  roll/pitch integral at its earlier 50 (``bench-i50``) the fixed X, the morphing vehicle with the
+  conventional controller and the morphing vehicle with the adaptive one all tip over on their feet
+  at take-off, before lift-off (nothing can see the payload until the feet leave the ground), and
+  at 15 cm none does; on the ``bench`` gains (integral 150) nothing crashes.
+* With the payload carried over from a first flight (``Companion.prime``) the adaptive vehicle takes
+  off on ``bench-i50`` at 20 cm on every seed and holds within 1 % of the true optimum's power.
+* The three-way ordering of the hold's position error at 15 cm on +y, seeds 0-2.
+* Where the dynamic estimator changes the picture: at 20 cm on the diagonal the X rocks in a limit
+  cycle from its model (not from thrust); the morphing vehicle now estimates through the rocking,
+  morphs, and holds still.
 * The grasp: the estimate settles on the new mass after the grab and after the release.
 """
 
@@ -14,69 +18,65 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
 from bench.companion.decision import controller_params
 from bench.model.geometry import X_CONFIG_RAD
+from bench.model.morphology import optimal_morphology
 from bench.model.vehicle import Payload
 from bench.sim.build import build_sim, sim_spec
 from bench.sim.lockstep import run_lockstep
 from bench.sim.vehicle.vehicle import SimVehicle
+from bench.trials.sweep.carry_over import fly_carried_over
 from bench.trials.sweep.flights import fly_grasp, fly_hover, tilt_deg
-from bench.trials.sweep.grid import HoverGrid, RunKey, parse_grid
-from bench.trials.sweep.runner import run_sweep
-from bench.trials.sweep.table import read_csv
+from bench.trials.sweep.grid import HoverGrid, RunKey
 from bench.vehicles import load_vehicle
 
 SPEC = load_vehicle()
 SEEDS = (0, 1, 2)
 
 
-@pytest.fixture(scope="module")
-def at_20_cm(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, str, int], float]:
-    """3-D RMS hold error (m) of the two controllers at 20 cm on +x and +y, seeds 0-2: (variant, direction, seed)."""
-    grid = parse_grid(
-        {
-            "payload": {"distances_m": [0.20], "directions": ["+x", "+y"]},
-            "runs": {
-                "variants": ["morphing-at-x", "morphing"],
-                "solvers": ["exact"],
-                "gains": ["bench"],
-                "seeds": list(SEEDS),
-            },
-            "grasp": {"enabled": False},
-        }
-    )
-    assert grid.hover == HoverGrid().hover  # the paper grid's flights, so the doc's numbers are these
-    out = tmp_path_factory.mktemp("claim")
-    run_sweep(grid, out, workers=2, progress=lambda _line: None, figures=False)
-    rows = read_csv(out / "results.csv")
-    assert all(r["outcome"] == "ok" for r in rows)
-    return {(r["variant"], r["direction"], r["seed"]): r["pos_err_rms_3d_m"] for r in rows}
+def _fly(variant: str, direction: str, distance_m: float, seed: int, gains: str) -> dict[str, Any]:
+    return fly_hover(RunKey(variant, direction, distance_m, seed, "exact", gains), HoverGrid().hover)
 
 
 @pytest.mark.slow
-def test_the_adaptive_controller_holds_tighter_than_the_conventional_with_the_payload_on_y(at_20_cm) -> None:
-    adaptive = [at_20_cm[("morphing", "+y", s)] for s in SEEDS]
-    conventional = [at_20_cm[("morphing-at-x", "+y", s)] for s in SEEDS]
-    assert all(a < c for a, c in zip(adaptive, conventional, strict=True)), (adaptive, conventional)
-    margin = 1 - np.mean(adaptive) / np.mean(conventional)
-    assert 0.02 < margin < 0.10  # docs/results.md: 5.7 %
-    # the adaptive hold hardly feels where the payload is: on +x it is the same within 2 % on each seed
-    assert adaptive == pytest.approx([at_20_cm[("morphing", "+x", s)] for s in SEEDS], rel=0.02)
+@pytest.mark.parametrize("direction", ["+x", "+y"])
+def test_on_the_soft_gains_every_vehicle_at_x_tips_over_at_take_off_at_20_cm(direction: str) -> None:
+    """The paper's crash of the conventional quadrotor at 20 cm, and why morphing alone does not help."""
+    for variant in ("fixed", "morphing-conventional", "morphing"):
+        for seed in SEEDS:
+            r = _fly(variant, direction, 0.20, seed, "bench-i50")
+            assert r["outcome"] == "crashed" and "tilt" in r["crashed"], (variant, seed)
+            assert r["crash_phase"] == "takeoff" and r["crashed_at_s"] < 1.0, (variant, seed, r["crashed_at_s"])
+            # before lift-off: no estimate, no move (the feet carry the load until the vehicle leaves the ground)
+            assert r["companion"]["first_estimate_s"] is None and r["companion"]["arm_moves"] == 0
 
 
 @pytest.mark.slow
-def test_with_the_payload_on_x_it_holds_in_the_mean_but_not_on_every_seed(at_20_cm) -> None:
-    adaptive = [at_20_cm[("morphing", "+x", s)] for s in SEEDS]
-    conventional = [at_20_cm[("morphing-at-x", "+x", s)] for s in SEEDS]
-    assert np.mean(adaptive) < np.mean(conventional)
-    assert 0.01 < 1 - np.mean(adaptive) / np.mean(conventional) < 0.08  # docs/results.md: 3.9 %
-    # seed 0: the conventional controller is the tighter one, by less than a millimetre
-    assert 0 < adaptive[0] - conventional[0] < 0.001
-    assert all(a < c for a, c in zip(adaptive[1:], conventional[1:], strict=True))
+def test_at_15_cm_the_soft_gains_fly_and_at_20_cm_the_bench_gains_do() -> None:
+    for direction in ("+x", "+y"):
+        r = _fly("fixed", direction, 0.15, 0, "bench-i50")
+        assert r["outcome"] == "ok", (direction, r["crashed"])
+        assert 20.0 < r["phases"]["takeoff"]["tilt_max_deg"] < 60.0  # it tilts, and recovers
+    r = _fly("fixed", "+y", 0.20, 0, "bench")
+    assert r["outcome"] == "ok" and 30.0 < r["phases"]["takeoff"]["tilt_max_deg"] < 45.0
+
+
+@pytest.mark.slow
+def test_the_payload_carried_over_lets_the_adaptive_vehicle_take_off_on_the_soft_gains() -> None:
+    """20 cm on +y, bench-i50: a first flight on the bench gains finds the payload, the second starts from it."""
+    for seed in SEEDS:
+        r = fly_carried_over("+y", 0.20, seed)
+        assert r.fixed_crash is not None and r.morphing_crash is not None  # without the prior: over
+        assert r.first_crash is None and r.estimate_mass_kg == pytest.approx(3.0, rel=0.02)
+        assert r.second_crash is None and r.second_takeoff_tilt_deg is not None and r.second_takeoff_tilt_deg < 5.0
+        assert r.power_over_optimum is not None and abs(r.power_over_optimum - 1.0) < 0.01, r.power_over_optimum
+        assert r.second_morphed_after_s == 0.0  # morphed on the ground
+        assert r.first_morphed_after_s is not None and r.first_morphed_after_s < 8.0  # in flight: in the climb
 
 
 def _rock(true_model: bool) -> tuple[float, float, float]:
@@ -115,14 +115,18 @@ def test_at_20_cm_on_the_diagonal_the_x_rocks_from_its_model_not_from_thrust() -
 
 
 @pytest.mark.slow
-def test_there_the_companion_never_estimates_and_the_morphing_vehicle_stays_at_x() -> None:
-    record = fly_hover(RunKey("morphing", "diagonal", 0.20, 0), HoverGrid().hover)
-    assert record["outcome"] == "ok"
+def test_there_the_dynamic_estimator_estimates_through_the_rocking_and_the_vehicle_morphs_still() -> None:
+    rocking = _fly("morphing-at-x", "diagonal", 0.20, 0, "bench")  # the X, the companion estimating only
+    assert rocking["outcome"] == "ok" and rocking["hold"]["tilt_max_deg"] > 10.0  # the hover gates' 5 deg
+    assert rocking["companion"]["first_estimate_s"] is not None and rocking["companion"]["first_estimate_s"] < 5.0
+    record = _fly("morphing", "diagonal", 0.20, 0, "bench")
+    assert record["outcome"] == "ok" and record["companion"]["arm_moves"] >= 1
     hold = record["hold"]
-    assert hold["tilt_max_deg"] > 10.0  # the companion's gate is 5 deg
-    assert record["companion"]["first_estimate_s"] is None and record["companion"]["arm_moves"] == 0
-    assert hold["theta_deg"] == pytest.approx([45.0] * 4)
-    assert hold["mass_error_rel"] is None
+    assert hold["tilt_max_deg"] < 3.0  # morphed, the model pushed: it holds still
+    assert abs(hold["mass_error_rel"]) < 0.02
+    # the optimum or its mirror twin (the same power, docs/model.md): the true optimum's power within 1 %
+    optimum = optimal_morphology(SPEC, Payload(1.0, RunKey("morphing", "diagonal", 0.20, 0).payload_at_m))
+    assert hold["mean_power_w"] == pytest.approx(float(optimum.figures.power_w), rel=0.01)
 
 
 @pytest.mark.slow

@@ -116,8 +116,11 @@ def fly_mismatch(plant: str | Path, at_m: tuple[float, float], *, hover: TrialSp
     mass_rel = hold.get("mass_error_rel") if ok and hold else None
     cog_m = hold.get("cog_error_m") if ok and hold else None
     power = hold.get("mean_power_w") if ok and hold else None
-    good = flown.companion.last_good
-    est = good.estimate if ok and good is not None else None
+    # the companion's last usable estimate in the hold, as the hold's own mass and CoG errors take it
+    # (its very last one may come from the landing's descent)
+    hold_end_s = flown.summary["phases"]["hold"]["end_s"]
+    in_hold = [e for e in flown.companion.history if hold_end_s is not None and e.time_s <= hold_end_s]
+    est = in_hold[-1].estimate if ok and in_hold else None
     return MismatchRow(
         plant=truth.name,
         plant_file=path.name,
