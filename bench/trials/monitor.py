@@ -21,6 +21,7 @@ import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
+from bench.companion.decision import MORPHING_MODES
 from bench.model.control import tilt_rad
 from bench.model.geometry import X_CONFIG_RAD
 from bench.trials.script import LANDING_PHASES, Flight
@@ -128,7 +129,7 @@ class Monitor:
 
     def _companion(self, c: Companion) -> None:
         f = self.f
-        if c.faulted_arms and f.spec.variant.companion == "adaptive":
+        if c.faulted_arms and f.spec.variant.companion in MORPHING_MODES:
             self.abort(f"servo fault on arm {', '.join(str(a) for a in c.faulted_arms)}")
         if not c.link_ok and f.phase not in ("connecting", *LANDING_PHASES):
             self.abort("the companion lost its MAVLink link")

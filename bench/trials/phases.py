@@ -26,7 +26,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from bench.companion.decision import Policy
+from bench.companion.decision import MORPHING_MODES, Policy
 
 if TYPE_CHECKING:
     from bench.companion.decision import Companion
@@ -69,7 +69,7 @@ def windows(f: Flight, companion: Companion | None, t0_s: float = 0.0) -> Window
     window_end = _end(log, HOLD_PHASE)
     landing = _start(log, LANDING_PHASE)
     hover_point = _end(log, "to the hover point")
-    morphs = companion is not None and companion.mode == "adaptive" and f.spec.variant.airframe == "morphing"
+    morphs = companion is not None and companion.mode in MORPHING_MODES and f.spec.variant.airframe == "morphing"
     morph_start = morph_end = None
     moves = 0
     if morphs and companion is not None:

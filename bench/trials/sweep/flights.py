@@ -70,9 +70,17 @@ def fly_hover(key: RunKey, hover: TrialSpec) -> dict[str, Any]:
         "wall_time_s": run.wall_time_s,
         "hold": hold,
         "phases": _phases(flown.summary),
-        "crash_phase": flown.summary["crash"]["phase"] if flown.summary["crash"] else None,
+        "crash_phase": _crash_phase(flown),
         "companion": flown.summary["companion"],
     }
+
+
+def _crash_phase(flown: LockstepFlight) -> str | None:
+    """The crash's phase; a crash the monitor did not see (it samples until the script ends: the
+    vehicle tipped over as it touched down) is the landing's."""
+    if flown.summary["crash"]:
+        return str(flown.summary["crash"]["phase"])
+    return "landing" if flown.run.crashed is not None else None
 
 
 def _phases(summary: dict[str, Any]) -> dict[str, Any]:
