@@ -42,7 +42,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from bench.companion.estimator import WindowEstimate, inside_polygon
+from bench.companion.estimator import WindowEstimate, bounds_notes
 from bench.companion.samples import ArmsSample
 from bench.devices.vehicle.flight_sample import FlightSample
 from bench.model.dynamic_estimation import (
@@ -352,18 +352,9 @@ class DynamicEstimator:
 
     def _valid(self, est: Estimate, theta: np.ndarray, notes: list[str]) -> bool:
         g = self.gates
-        valid = True
-        if not (g.mass_min_ratio * self._bare_mass_kg <= est.mass_kg <= g.mass_max_ratio * self._bare_mass_kg):
-            valid = False
-            notes.append(
-                f"mass {est.mass_kg:.2f} kg outside {g.mass_min_ratio:g}-{g.mass_max_ratio:g}x the bare "
-                f"{self._bare_mass_kg:.2f} kg"
-            )
-        rotors = rotor_positions_body_m(theta, self.spec.body.width_m, self.spec.arm.length_m)[:, :2]
-        if not inside_polygon(np.asarray(est.cog_body_m[:2]), rotors):
-            valid = False
-            notes.append("CoG outside the rotor polygon")
-        return valid
+        out = bounds_notes(self.spec, est, theta, self._bare_mass_kg, g.mass_min_ratio, g.mass_max_ratio)
+        notes.extend(out)
+        return not out
 
     def _bounded_payload(self, est: Estimate) -> Payload | None:
         """The estimate's payload for the next J and c, None when it is not physical."""

@@ -80,6 +80,27 @@ class WindowEstimate:
         return self.valid and self.confident
 
 
+def bounds_notes(
+    spec: VehicleSpec,
+    est: Estimate,
+    theta_rad: np.ndarray,
+    bare_mass_kg: float,
+    mass_min_ratio: float,
+    mass_max_ratio: float,
+) -> list[str]:
+    """Why ``est`` is outside the physical bounds (empty: within them): its mass outside
+    ``mass_min_ratio``-``mass_max_ratio`` x the bare vehicle's, its CoG outside the rotor polygon."""
+    notes = []
+    if not (mass_min_ratio * bare_mass_kg <= est.mass_kg <= mass_max_ratio * bare_mass_kg):
+        notes.append(
+            f"mass {est.mass_kg:.2f} kg outside {mass_min_ratio:g}-{mass_max_ratio:g}x the bare {bare_mass_kg:.2f} kg"
+        )
+    rotors = rotor_positions_body_m(theta_rad, spec.body.width_m, spec.arm.length_m)[:, :2]
+    if not inside_polygon(np.asarray(est.cog_body_m[:2]), rotors):
+        notes.append("CoG outside the rotor polygon")
+    return notes
+
+
 def inside_polygon(point_xy: np.ndarray, vertices_xy: np.ndarray) -> bool:
     """Whether a point is strictly inside the convex polygon of the rotors (any vertex order)."""
     centre = vertices_xy.mean(axis=0)
@@ -215,18 +236,8 @@ class HoverEstimator:
             if n > 1
             else math.inf
         )
-        notes = []
-        valid = True
-        if not (g.mass_min_ratio * self._bare_mass_kg <= est.mass_kg <= g.mass_max_ratio * self._bare_mass_kg):
-            valid = False
-            notes.append(
-                f"mass {est.mass_kg:.2f} kg outside {g.mass_min_ratio:g}-{g.mass_max_ratio:g}x the bare "
-                f"{self._bare_mass_kg:.2f} kg"
-            )
-        rotors = rotor_positions_body_m(theta, self.spec.body.width_m, self.spec.arm.length_m)[:, :2]
-        if not inside_polygon(np.asarray(est.cog_body_m[:2]), rotors):
-            valid = False
-            notes.append("CoG outside the rotor polygon")
+        notes = bounds_notes(self.spec, est, theta, self._bare_mass_kg, g.mass_min_ratio, g.mass_max_ratio)
+        valid = not notes
         confident = n >= g.min_samples
         if not confident:
             notes.append(f"{n} of {g.min_samples} samples")

@@ -54,9 +54,9 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from bench.model.estimation import MIN_PAYLOAD_KG, Estimate
+from bench.model.estimation import MIN_PAYLOAD_KG, Estimate, estimate_from_mass_and_moment
 from bench.model.geometry import FloatArray
-from bench.model.mass import MassProperties, combine_with_payload, drone_only, mass_properties
+from bench.model.mass import drone_only, mass_properties
 from bench.model.vehicle import Payload, VehicleSpec
 
 
@@ -182,20 +182,7 @@ def estimate_from_balance(
     spec: VehicleSpec, theta_rad: npt.ArrayLike, mass_kg: float, first_moment_kg_m: npt.ArrayLike
 ) -> Estimate:
     """The companion's :class:`Estimate` at arm angles ``theta_rad`` from m and S (eq 11-1, 13, 14)."""
-    theta = np.asarray(theta_rad, dtype=float)
-    drone = drone_only(spec, theta)
-    m_d = float(drone.mass_kg)
-    s = np.asarray(first_moment_kg_m, dtype=float)
-    cog = np.array([*(m_d * drone.cog_body_m[:2] + s) / mass_kg, drone.cog_body_m[2]])
-    m_p = mass_kg - m_d  # eq (11-1)
-    if m_p > MIN_PAYLOAD_KG:
-        p_xy = s / m_p  # eq (14)
-        rebuilt = combine_with_payload(drone, m_p, p_xy, spec.payload.cube_side_m)  # eq (13)
-        mass = MassProperties(mass_kg, cog, rebuilt.inertia_body_kg_m2)
-    else:
-        p_xy = np.zeros(2)
-        mass = MassProperties(mass_kg, cog, drone.inertia_body_kg_m2)
-    return Estimate(mass_kg=mass_kg, cog_body_m=cog, payload_mass_kg=max(m_p, 0.0), payload_pos_body_m=p_xy, mass=mass)
+    return estimate_from_mass_and_moment(spec, theta_rad, mass_kg, first_moment_kg_m)
 
 
 def payload_of(estimate: Estimate) -> Payload | None:

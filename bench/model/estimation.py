@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from bench.model.geometry import rotor_positions_body_m
 from bench.model.mass import MassProperties, combine_with_payload, drone_only
@@ -44,14 +45,30 @@ def estimate_from_thrusts(spec: VehicleSpec, theta_rad: np.ndarray, thrust_n: np
     m_hat = total_f / spec.gravity_m_s2  # eq (11)
     r = rotor_positions_body_m(theta, spec.body.width_m, spec.arm.length_m)
     drone = drone_only(spec, theta)
-    cog = np.array([f @ r[:, 0] / total_f, f @ r[:, 1] / total_f, drone.cog_body_m[2]])  # eq (12)
-    m_p = m_hat - float(drone.mass_kg)  # eq (11-1)
+    cog_xy = np.array([f @ r[:, 0] / total_f, f @ r[:, 1] / total_f])  # eq (12)
+    # the payload's first moment about the body centre: m cog - m_d cog_d (eq 14's numerator)
+    return estimate_from_mass_and_moment(
+        spec, theta, m_hat, m_hat * cog_xy - float(drone.mass_kg) * drone.cog_body_m[:2]
+    )
+
+
+def estimate_from_mass_and_moment(
+    spec: VehicleSpec, theta_rad: npt.ArrayLike, mass_kg: float, first_moment_kg_m: npt.ArrayLike
+) -> Estimate:
+    """The :class:`Estimate` from the total mass and the payload's first moment S = m_p r_p (kg m, body
+    x, y) at arm angles ``theta_rad``: the CoG (m_d c_d + S) / m, the payload by eq (11-1) and (14),
+    the inertia by eq (13). Both estimators end here."""
+    theta = np.asarray(theta_rad, dtype=float)
+    drone = drone_only(spec, theta)
+    m_d = float(drone.mass_kg)
+    s = np.asarray(first_moment_kg_m, dtype=float)
+    cog = np.array([*(m_d * drone.cog_body_m[:2] + s) / mass_kg, drone.cog_body_m[2]])
+    m_p = mass_kg - m_d  # eq (11-1)
     if m_p > MIN_PAYLOAD_KG:
-        p_xy = (m_hat * cog[:2] - float(drone.mass_kg) * drone.cog_body_m[:2]) / m_p  # eq (14)
+        p_xy = s / m_p  # eq (14)
         rebuilt = combine_with_payload(drone, m_p, p_xy, spec.payload.cube_side_m)  # eq (13)
-        # keep the measured CoG (eq 12), which rebuilt reproduces up to rounding
-        mass = MassProperties(m_hat, cog, rebuilt.inertia_body_kg_m2)
+        mass = MassProperties(mass_kg, cog, rebuilt.inertia_body_kg_m2)
     else:
         p_xy = np.zeros(2)
-        mass = MassProperties(m_hat, cog, drone.inertia_body_kg_m2)
-    return Estimate(mass_kg=m_hat, cog_body_m=cog, payload_mass_kg=max(m_p, 0.0), payload_pos_body_m=p_xy, mass=mass)
+        mass = MassProperties(mass_kg, cog, drone.inertia_body_kg_m2)
+    return Estimate(mass_kg=mass_kg, cog_body_m=cog, payload_mass_kg=max(m_p, 0.0), payload_pos_body_m=p_xy, mass=mass)

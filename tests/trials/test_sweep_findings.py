@@ -79,6 +79,27 @@ def test_the_payload_carried_over_lets_the_adaptive_vehicle_take_off_on_the_soft
         assert r.first_morphed_after_s is not None and r.first_morphed_after_s < 8.0  # in flight: in the climb
 
 
+#: docs/results.md: the RMS 3-D hold error at 15 cm on +y, bench gains, from the smallest (seeds 0, 1, 2)
+ORDER_15_CM_Y = {
+    0: ("morphing", "fixed", "morphing-conventional"),
+    1: ("morphing-conventional", "morphing", "fixed"),
+    2: ("morphing-conventional", "fixed", "morphing"),
+}
+
+
+@pytest.mark.slow
+def test_at_15_cm_on_y_the_three_vehicles_hold_alike_and_no_order_holds_seed_by_seed() -> None:
+    means = dict.fromkeys(ORDER_15_CM_Y[0], 0.0)
+    for seed, order in ORDER_15_CM_Y.items():
+        err = {v: _fly(v, "+y", 0.15, seed, "bench")["hold"]["position_error_rms_3d_m"] for v in order}
+        assert tuple(sorted(err, key=err.__getitem__)) == order, (seed, err)
+        assert max(err.values()) / min(err.values()) < 1.10  # within 10 % of each other, seed by seed
+        for v in order:
+            means[v] += err[v] / len(ORDER_15_CM_Y)
+    # in the mean over the seeds the paper's order, by less than 1 %
+    assert means["morphing"] < means["morphing-conventional"] < means["fixed"] < 1.01 * means["morphing"]
+
+
 def _rock(true_model: bool) -> tuple[float, float, float]:
     """Largest tilt (deg) and the rotor thrusts' range (N) from 20 to 40 s: 1 kg at 20 cm on the diagonal,
     arms at X, no noise; with ``true_model`` the controller is given the true mass properties."""
