@@ -89,14 +89,15 @@ def mismatch(
     from bench.trials.sweep.mismatch import DEFAULT_PLANTS, MISMATCH_HOVER, mismatch_sweep, mismatch_table
 
     check_int("--seed", seed, ge=0, le=MAX_SEED)
-    rows = mismatch_sweep(plants or DEFAULT_PLANTS, hover=dataclasses.replace(MISMATCH_HOVER, seed=seed))
-    doc = json.dumps([r.to_dict() for r in rows], indent=2)
-    table = mismatch_table(rows)
-    if out is not None:
+    if out is not None:  # the folder before the flights: a bad one is refused before anything flies
         try:
             out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise UserError(f"--out {out}: cannot make the folder ({exc.strerror or exc})", field="out") from None
+    rows = mismatch_sweep(plants or DEFAULT_PLANTS, hover=dataclasses.replace(MISMATCH_HOVER, seed=seed))
+    doc = json.dumps([r.to_dict() for r in rows], indent=2)
+    table = mismatch_table(rows)
+    if out is not None:
         write_text_atomic(out / "mismatch.json", doc + "\n")
         write_text_atomic(out / "mismatch.md", table + "\n")
     typer.echo(doc if as_json else table)
