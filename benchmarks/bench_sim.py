@@ -96,7 +96,7 @@ def main() -> None:
                     f"{1e6 * best / (sims[0] * 1000):.1f}",
                     records * 6 if every else 0,
                     f"{size / 1e6:.1f}" if every else "-",
-                    "yes" if every is None or rtf_best >= TARGET_RTF else "no",
+                    "-" if every is None else ("yes" if rtf_best >= TARGET_RTF else "no"),
                     crashed or "-",
                     f"{best / baseline_s:.2f}x",
                     arms,
