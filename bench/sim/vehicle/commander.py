@@ -199,8 +199,20 @@ class Commander:
         if not self.armed:
             return self._deny("Takeoff denied: arm first")
         alt = self._p["MIS_TAKEOFF_ALT"] if alt_m is None or math.isnan(alt_m) else float(alt_m)
-        if not math.isfinite(alt) or not 0.0 < alt <= 1000.0:
+        if not math.isfinite(alt) or alt > 1000.0:
             return self._deny(f"Takeoff denied: invalid altitude {alt_m!r}")
+        here_m = self.home_ned_m[2] - self._pos[2]  # above home
+        if alt < here_m:
+            # PX4's navigator does not refuse a take-off altitude below the vehicle (a ground station's
+            # AMSL below home, say): it raises it to where the vehicle is and says so
+            # (src/modules/navigator/takeoff.cpp, Takeoff::set_takeoff_position: "Already higher than
+            # takeoff altitude", not descending). With nothing to climb the take-off is complete at
+            # once, and on the ground the vehicle idles in Hold.
+            self.emit(SEV_CRITICAL, "Already higher than takeoff altitude")
+            alt = here_m
+            if self._landed:
+                self._set_mode(MAIN_AUTO, SUB_LOITER)
+                return CommandResult.ACCEPTED, ""
         self._takeoff_z = self.home_ned_m[2] - alt
         self._set_mode(MAIN_AUTO, SUB_TAKEOFF)
         self._start_flying()

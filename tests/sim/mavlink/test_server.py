@@ -177,6 +177,16 @@ def test_takeoff_while_disarmed_is_denied_with_a_statustext(h):
     assert not h.vehicle.state.armed
 
 
+def test_a_takeoff_altitude_below_home_is_accepted_and_raised_as_px4s_navigator_does(h):
+    """A ground station's take-off at 2 m AMSL where home is at 488 m: PX4 accepts it and says it is
+    already higher (takeoff.cpp), where the sim used to deny it ("invalid altitude -486.0")."""
+    assert h.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0].result == M.MAV_RESULT_ACCEPTED
+    ack, got = h.command(M.MAV_CMD_NAV_TAKEOFF, *[math.nan] * 6, 2.0)
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    assert any("Already higher than takeoff altitude" in t for t in texts(got + h.pump(50)))
+    assert h.vehicle.state.armed and h.vehicle.state.landed and h.vehicle.state.crashed is None
+
+
 def test_takeoff_climbs_to_mis_takeoff_alt_and_land_auto_disarms(h):
     h.exchange(M.MAVLink_param_set_message(1, 1, b"MIS_TAKEOFF_ALT", 1.5, param_codec.REAL32))
     assert h.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0].result == M.MAV_RESULT_ACCEPTED

@@ -7,7 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from bench.sim.vehicle.commander import LANDED_IN_AIR, LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF, CommandResult
+from bench.sim.vehicle.commander import (
+    LANDED_IN_AIR,
+    LANDED_LANDING,
+    LANDED_ON_GROUND,
+    LANDED_TAKEOFF,
+    SEV_CRITICAL,
+    CommandResult,
+)
 from bench.sim.vehicle.vehicle import SimVehicle
 
 OK, DENIED = CommandResult.ACCEPTED, CommandResult.DENIED
@@ -88,8 +95,26 @@ def test_takeoff_needs_arming_and_climbs_to_the_altitude():
     s = veh.state
     assert s.mode_name == "AUTO.LOITER" and s.landed_state == LANDED_IN_AIR
     assert -(s.true_pos_ned_m[2] - home_z) == pytest.approx(veh.get_param("MIS_TAKEOFF_ALT"), abs=0.05)
-    for bad in (-1.0, math.inf):
-        assert veh.takeoff(bad)[0] is DENIED
+    assert veh.takeoff(math.inf)[0] is DENIED
+
+
+def test_a_takeoff_altitude_below_the_vehicle_is_raised_to_it_as_px4_does():
+    """PX4's navigator (takeoff.cpp, set_takeoff_position): not refused, "Already higher than takeoff
+    altitude", no descent; on the ground nothing to climb, the vehicle stays armed in Hold."""
+    veh = SimVehicle(noise=False)
+    veh.arm()
+    veh.commander.pop_events()
+    assert veh.takeoff(-486.0) == (OK, "")  # an AMSL of 2 m sent as if relative, 488 m below home
+    assert (SEV_CRITICAL, "Already higher than takeoff altitude") in veh.commander.pop_events()
+    veh.step(2000)
+    s = veh.state
+    assert s.armed and s.landed and s.mode_name == "AUTO.LOITER"
+    # in the air, a take-off below the vehicle holds its altitude
+    up = airborne(3.0)
+    z0 = up.state.true_pos_ned_m[2]
+    assert up.takeoff(1.0) == (OK, "")
+    up.step(3000)
+    assert up.state.true_pos_ned_m[2] == pytest.approx(z0, abs=0.1) and up.state.in_air
 
 
 def test_land_descends_at_land_speed_detects_touchdown_and_disarms():
