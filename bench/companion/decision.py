@@ -37,7 +37,7 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -53,15 +53,15 @@ from bench.model.morphology import MorphologyResult, optimal_morphology
 from bench.model.vehicle import Payload, VehicleSpec
 
 Mode = Literal["adaptive", "morph", "estimate-only", "fixed"]
-MODES: tuple[Mode, ...] = ("adaptive", "morph", "estimate-only", "fixed")
+MODES: tuple[Mode, ...] = get_args(Mode)
 #: the modes that move the arms
 MORPHING_MODES: tuple[Mode, ...] = ("adaptive", "morph")
 Solver = Literal["exact", "paper"]
-SOLVERS: tuple[Solver, ...] = ("exact", "paper")
+SOLVERS: tuple[Solver, ...] = get_args(Solver)
 #: ``hover``: eq (11)-(14) over gated hover samples; ``dynamic``: the whole rigid-body balance
 #: (:mod:`bench.companion.dynamic_estimator`), in the climb, a rocking hold and while the arms move
 EstimatorKind = Literal["hover", "dynamic"]
-ESTIMATORS: tuple[EstimatorKind, ...] = ("hover", "dynamic")
+ESTIMATORS: tuple[EstimatorKind, ...] = get_args(EstimatorKind)
 
 
 @dataclass(frozen=True)

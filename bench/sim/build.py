@@ -45,6 +45,7 @@ from bench.sim.mavlink.endpoint import EndpointAddress, UdpEndpoint
 from bench.sim.mavlink.param_table import FIRMWARE_PARAMS, ParamTable
 from bench.sim.mavlink.server import FrameRecorder, MavlinkServer
 from bench.sim.sitl import MAX_SPEED, MIN_SPEED, SimDevice, Sitl
+from bench.sim.vehicle.gain_sets import GAIN_SETS, GainSet
 
 if TYPE_CHECKING:
     from bench.sim.vehicle.vehicle import SimVehicle
@@ -52,7 +53,6 @@ if TYPE_CHECKING:
 Airframe = Literal["morphing", "fixed"]
 Controller = Literal["adaptive", "conventional"]
 Firmware = Literal["modified"]
-GainSet = Literal["bench", "bench-i50", "px4"]
 #: PX4 SITL's default links: offboard API (MAVSDK) on 14540, ground station on 14550
 DEFAULT_LINKS = ("udpout://127.0.0.1:14540", "udpout://127.0.0.1:14550")
 #: the options :func:`sim_spec` takes (``bench sim`` flags and ``sim://`` keys use these names)
@@ -172,7 +172,7 @@ def sim_spec(
     pickup = _payload(label, "pickup", pickup_mass, pickup_at)
     check_int(label("seed"), seed, ge=0, le=MAX_SEED)
     check_number(label("speed"), speed, ge=MIN_SPEED, le=MAX_SPEED)
-    gain_set = _choice(label("gains"), gains, get_args(GainSet))
+    gain_set = _choice(label("gains"), gains, GAIN_SETS)
     addresses = _links(links)
     plant_file, plant_spec = _plant(label("plant"), plant)
     return SimSpec(

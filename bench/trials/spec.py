@@ -158,12 +158,10 @@ def _field(table: str, key: str, name: str, value: Any) -> dict[str, Any]:
 def check_spec(spec: TrialSpec) -> TrialSpec:
     """Cross-field checks: setpoints inside the limits, the hold's settling shorter than the hold."""
     variant(spec.vehicle)
-    if spec.solver not in SOLVERS:
-        raise SpecError(f"solver: must be one of {', '.join(SOLVERS)}, got {spec.solver!r}", field="solver")
-    if spec.estimator not in ESTIMATORS:
-        raise SpecError(f"estimator: must be one of {', '.join(ESTIMATORS)}, got {spec.estimator!r}", field="estimator")
-    if spec.gains not in GAIN_SETS:
-        raise SpecError(f"gains: must be one of {', '.join(GAIN_SETS)}, got {spec.gains!r}", field="gains")
+    for key, choices in (("solver", SOLVERS), ("estimator", ESTIMATORS), ("gains", GAIN_SETS)):
+        value = getattr(spec, key)
+        if value not in choices:
+            raise SpecError(f"{key}: must be one of {', '.join(choices)}, got {value!r}", field=key)
     if spec.kind not in KINDS:
         raise SpecError(f"kind: must be one of {', '.join(KINDS)}, got {spec.kind!r}", field="kind")
     if spec.takeoff_alt_m > spec.max_altitude_m:

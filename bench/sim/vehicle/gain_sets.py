@@ -58,6 +58,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from types import MappingProxyType
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -68,7 +69,8 @@ from bench.model.vehicle import VehicleSpec
 Vec3 = tuple[float, float, float]
 
 #: the names of the named gain sets (``sim_spec(gains=...)``, ``bench sim --gains``, ``sim://?gains=``)
-GAIN_SETS = ("bench", "bench-i50", "px4")
+GainSet = Literal["bench", "bench-i50", "px4"]
+GAIN_SETS: tuple[GainSet, ...] = get_args(GainSet)
 #: per axis: (P, I, D, K, integrator limit) parameter names, roll, pitch, yaw
 AXIS_PARAMS = (
     ("MC_ROLLRATE_P", "MC_ROLLRATE_I", "MC_ROLLRATE_D", "MC_ROLLRATE_K", "MC_RR_INT_LIM"),
