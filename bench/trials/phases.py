@@ -199,6 +199,16 @@ def morph_figures(w: Windows) -> dict[str, Any] | None:
     }
 
 
+def morphed_after_s(phases: dict[str, Any]) -> float | None:
+    """Seconds from the take-off command to the arms at rest at their last goal (the morphed hold),
+    from a summary's ``phases``; 0 when they were there before it (morphed on the ground), None
+    without a take-off or a finished morph."""
+    takeoff, morph = phases.get("takeoff"), phases.get("morph")
+    if takeoff is None or morph is None or morph["end_s"] is None:
+        return None
+    return max(0.0, morph["end_s"] - takeoff["start_s"])
+
+
 def hold_window(w: Windows, samples: int) -> dict[str, Any]:
     """Where the hold's figures were taken: the script's hold and the part of it after the morph."""
     start, window_start = w.hold_start_s, w.window_start_s

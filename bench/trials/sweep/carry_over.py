@@ -18,14 +18,11 @@ from its estimate; and beside them the fixed X and the morphing vehicle without 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
-import numpy as np
-
-from bench.model.metrics import evaluate
 from bench.model.morphology import optimal_morphology
 from bench.model.vehicle import Payload
 from bench.trials.lockstep import fly_lockstep
+from bench.trials.phases import morphed_after_s
 from bench.trials.summary import hold_figures
 from bench.trials.sweep.grid import HoverGrid, RunKey, run_spec
 from bench.vehicles import load_vehicle
@@ -69,17 +66,16 @@ def fly_carried_over(
     hover = HoverGrid().hover
     spec = load_vehicle()
 
-    def spec_of(variant: str, gains: str) -> RunKey:
+    def key_of(variant: str, gains: str) -> RunKey:
         return RunKey(variant, direction, distance_m, seed, "exact", gains)
 
-    fixed = fly_lockstep(run_spec(hover, spec_of("fixed", soft)))
-    bare = fly_lockstep(run_spec(hover, spec_of("morphing", soft)))
-    first = fly_lockstep(run_spec(hover, spec_of("morphing", firm)))
+    fixed = fly_lockstep(run_spec(hover, key_of("fixed", soft)))
+    bare = fly_lockstep(run_spec(hover, key_of("morphing", soft)))
+    first = fly_lockstep(run_spec(hover, key_of("morphing", firm)))
     prior = first.companion.last_good
-    second = fly_lockstep(run_spec(hover, spec_of("morphing", soft)), prior=prior) if prior is not None else None
-    payload = Payload(hover.payload_mass_kg, spec_of("morphing", soft).payload_at_m)
-    best = optimal_morphology(spec, payload)
-    optimum_w = float(evaluate(spec, np.asarray(best.theta_rad), payload).power_w)
+    second = fly_lockstep(run_spec(hover, key_of("morphing", soft)), prior=prior) if prior is not None else None
+    payload = Payload(hover.payload_mass_kg, key_of("morphing", soft).payload_at_m)
+    optimum_w = float(optimal_morphology(spec, payload).figures.power_w)
     hold = hold_figures(second.summary) if second is not None else None
     takeoff = second.summary["phases"]["takeoff"] if second is not None else None
     return CarriedOver(
@@ -90,18 +86,10 @@ def fly_carried_over(
         morphing_crash=bare.run.crashed,
         first_crash=first.run.crashed,
         estimate_mass_kg=float(prior.estimate.mass_kg) if prior is not None else None,
-        first_morphed_after_s=_morphed_after_s(first.summary),
+        first_morphed_after_s=morphed_after_s(first.summary["phases"]),
         second_crash=second.run.crashed if second is not None else None,
         second_takeoff_tilt_deg=takeoff["tilt_max_deg"] if takeoff else None,
-        second_morphed_after_s=_morphed_after_s(second.summary) if second is not None else None,
+        second_morphed_after_s=morphed_after_s(second.summary["phases"]) if second is not None else None,
         second_hold_power_w=hold["mean_power_w"] if hold else None,
         optimum_power_w=optimum_w,
     )
-
-
-def _morphed_after_s(summary: dict[str, Any]) -> float | None:
-    """Seconds from the take-off command to the arms at rest at their last goal (0: there before it)."""
-    takeoff, morph = summary["phases"]["takeoff"], summary["phases"]["morph"]
-    if takeoff is None or morph is None or morph["end_s"] is None:
-        return None
-    return max(0.0, morph["end_s"] - takeoff["start_s"])

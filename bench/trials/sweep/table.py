@@ -24,6 +24,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from bench.trials.phases import morphed_after_s
+
 AXES = ("x", "y", "z")
 COLUMNS: tuple[str, ...] = (
     "run_id",
@@ -96,8 +98,7 @@ def row_of(record: dict[str, Any]) -> dict[str, Any]:
         row.update(takeoff_tilt_max_deg=takeoff["tilt_max_deg"], takeoff_overshoot_m=takeoff["altitude_overshoot_m"])
     if morph is not None and morph["end_s"] is not None:
         row["morph_s"] = morph["duration_s"]
-        if takeoff is not None:
-            row["morphed_after_takeoff_s"] = morph["end_s"] - takeoff["start_s"]
+    row["morphed_after_takeoff_s"] = morphed_after_s(phases)
     if hold is not None:
         for a in AXES:
             row[f"pos_err_rms_{a}_m"] = hold["position_error_rms_m"][a]
