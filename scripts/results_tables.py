@@ -43,6 +43,11 @@ def _fmt(value: float, spec: str) -> str:
     return "-" if value != value else format(value, spec)  # NaN: no run of that cell held
 
 
+def _where(rows: list[Row], at: tuple[str, float], **equal: object) -> list[Row]:
+    """The rows with the payload ``at`` (direction, distance) whose columns equal ``equal``."""
+    return [r for r in rows if (r["direction"], r["distance_m"]) == at and all(r[k] == v for k, v in equal.items())]
+
+
 def _crashes(rows: list[Row]) -> str:
     crashed = [r for r in rows if r["outcome"] == "crashed"]
     if not crashed:
@@ -91,19 +96,13 @@ def _crash_table(rows: list[Row], positions: list[tuple[str, float]]) -> None:
         if pos[1] < 0.15:
             continue
         for g in GAINS:
-
-            def pick(variant: str, solver: str, g: str = g, pos: tuple[str, float] = pos) -> list[Row]:
-                return [
-                    r
-                    for r in rows
-                    if (r["direction"], r["distance_m"]) == pos
-                    and r["variant"] == variant
-                    and r["gains"] == g
-                    and r["solver"] == solver
-                ]
-
-            mc, mo = (f"{_crashes(pick(v, 'exact'))} / {_crashes(pick(v, 'paper'))}" for v in VARIANTS[1:])
-            print(f"| {_label(*pos)} | {g} | {_crashes(pick('fixed', 'exact'))} | {mc} | {mo} |")
+            cell = {
+                (v, solver): _crashes(_where(rows, pos, variant=v, gains=g, solver=solver))
+                for v in VARIANTS
+                for solver in ("exact", "paper")
+            }
+            mc, mo = (f"{cell[(v, 'exact')]} / {cell[(v, 'paper')]}" for v in VARIANTS[1:])
+            print(f"| {_label(*pos)} | {g} | {cell[('fixed', 'exact')]} | {mc} | {mo} |")
 
 
 def _solver_table(rows: list[Row], positions: list[tuple[str, float]]) -> None:
@@ -113,19 +112,10 @@ def _solver_table(rows: list[Row], positions: list[tuple[str, float]]) -> None:
     )
     print("| --- | --- | --- | --- | --- |")
     for pos in positions:
-
-        def pick(solver: str, pos: tuple[str, float] = pos) -> list[Row]:
-            return [
-                r
-                for r in rows
-                if (r["direction"], r["distance_m"]) == pos
-                and r["variant"] == "morphing"
-                and r["gains"] == "bench"
-                and r["solver"] == solver
-                and r["outcome"] == "ok"
-            ]
-
-        ex, pa = pick("exact"), pick("paper")
+        ex, pa = (
+            _where(rows, pos, variant="morphing", gains="bench", solver=solver, outcome="ok")
+            for solver in ("exact", "paper")
+        )
         arms = []
         for group in (ex, pa):
             r0 = next((r for r in group if r["seed"] == 0), None)
@@ -143,15 +133,7 @@ def _ordering(rows: list[Row]) -> None:
         for seed in sorted({r["seed"] for r in rows}):
             errs = {}
             for v in VARIANTS:
-                hit = [
-                    r
-                    for r in rows
-                    if (r["direction"], r["distance_m"]) == ("+y", 0.15)
-                    and r["variant"] == v
-                    and r["gains"] == g
-                    and r["solver"] == "exact"
-                    and r["seed"] == seed
-                ]
+                hit = _where(rows, ("+y", 0.15), variant=v, gains=g, solver="exact", seed=seed)
                 if hit and hit[0]["pos_err_rms_3d_m"] is not None:
                     errs[v] = hit[0]["pos_err_rms_3d_m"]
             if len(errs) < 3:
