@@ -30,7 +30,7 @@ def tilt_deg(q_wxyz: Quat) -> float:
     return math.degrees(tilt_rad(q_wxyz))
 
 
-def _outcome(flown: LockstepFlight) -> tuple[str, dict[str, Any] | None]:
+def outcome_of(flown: LockstepFlight) -> tuple[str, dict[str, Any] | None]:
     """("crashed" | "ok" | "aborted", the hold's figures or None)."""
     hold = hold_figures(flown.summary)
     if flown.run.crashed is not None:
@@ -45,7 +45,7 @@ def fly_hover(key: RunKey, hover: TrialSpec) -> dict[str, Any]:
     spec = run_spec(hover, key)
     v = variant(key.variant)
     flown = fly_lockstep(spec)
-    outcome, hold = _outcome(flown)
+    outcome, hold = outcome_of(flown)
     run = flown.run
     return {
         "kind": "hover",

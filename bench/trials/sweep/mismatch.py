@@ -47,7 +47,7 @@ from bench.model.vehicle import Payload
 from bench.sim.build import sim_spec
 from bench.trials.lockstep import fly_lockstep
 from bench.trials.spec import TrialSpec
-from bench.trials.summary import hold_figures
+from bench.trials.sweep.flights import outcome_of
 from bench.trials.sweep.grid import PAPER_HOVER
 
 #: the paper's vehicle first (the baseline), then the shipped plants of the stated mismatches
@@ -110,9 +110,8 @@ def fly_mismatch(plant: str | Path, at_m: tuple[float, float], *, hover: TrialSp
     payload = Payload(spec.payload_mass_kg, spec.payload_at_m)
     best = optimal_morphology(truth, payload)
     optimum_w = float(truth.rotor.power_w(evaluate(truth, best.theta_rad, payload).thrust_n).sum())
-    hold = hold_figures(flown.summary)
-    outcome = "crashed" if flown.run.crashed else ("aborted" if flown.flight.aborted or hold is None else "ok")
-    ok = outcome == "ok" and hold is not None
+    outcome, hold = outcome_of(flown)  # the hold's figures only when it flew to the end
+    ok = hold is not None
     mass_rel = hold.get("mass_error_rel") if ok and hold else None
     cog_m = hold.get("cog_error_m") if ok and hold else None
     power = hold.get("mean_power_w") if ok and hold else None
