@@ -20,6 +20,7 @@ REAL_TIME_FLIGHTS = (
     "tests/trials/test_one_script.py",
     "tests/companion/test_companion_grasp.py",
     "tests/companion/test_companion_hover.py",
+    "tests/companion/test_companion_stock.py",
     "tests/companion/test_companion_cli.py",
     "tests/sim/mavlink/test_mavsdk_flight.py",
     "tests/devices/vehicle/",

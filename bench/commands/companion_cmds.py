@@ -32,8 +32,20 @@ def companion(
     record: Annotated[Path | None, typer.Option(help="record the companion's topics to this MCAP file")] = None,
     duration: Annotated[float | None, typer.Option(help="stop after this many seconds (default: Ctrl-C)")] = None,
     timeout: Annotated[float, typer.Option(help="seconds to wait for the flight controller")] = 15.0,
+    push_geometry_on_land: Annotated[
+        bool,
+        typer.Option(
+            "--push-geometry-on-land",
+            help="stock PX4: once landed and disarmed, set CA_ROTORn_PX/PY to the arms as they are and the "
+            "estimated CoG, so the next take-off's allocator flies them (PX4 takes them only while disarmed)",
+        ),
+    ] = False,
 ) -> None:
-    """Estimate mass and CoG in hover, choose the morphology, move the arms, update the flight controller."""
+    """Estimate mass and CoG in hover, choose the morphology, move the arms, update the flight controller.
+
+    The firmware is read from the flight controller's parameter list: the modified one (every MQ_*
+    name listed) takes the model in flight; stock PX4 gets no MQ_* push, and mode adaptive runs as
+    morph (said in one line)."""
     import math
 
     from bench.companion.open import companion_recorder, open_companion
@@ -53,10 +65,15 @@ def companion(
                 recorder=rec,
                 timeout_s=timeout,
                 echo=lambda t: typer.echo(t, err=True),
+                push_geometry_on_land=push_geometry_on_land,
             )
         )
         previous = {s: signal.signal(s, lambda *_: shell.stop()) for s in (signal.SIGINT, signal.SIGTERM)}
-        typer.echo(f"companion ready: mode {mode}, solver {solver}, vehicle {vehicle}, arms {arms or 'none'}")
+        c = shell.companion
+        typer.echo(
+            f"companion ready: mode {c.mode}, solver {solver}, firmware {c.firmware}, vehicle {vehicle}, "
+            f"arms {arms or 'none'}" + (", geometry pushed on landing" if c.push_geometry_on_land else "")
+        )
         try:
             stats = shell.run(duration)
         finally:

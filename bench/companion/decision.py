@@ -18,6 +18,16 @@ Modes (:data:`MODES`): ``adaptive`` estimates, morphs and pushes the model (the 
 model (the paper's "morphing quadrotor with the conventional controller", and what a stock PX4
 allows in flight); ``estimate-only`` moves nothing; ``fixed`` has no servos (the arms are the X).
 
+Firmware (``firmware``, what the flight controller's parameter list says:
+:attr:`bench.devices.vehicle.companion_link.CompanionLink.firmware`): ``modified`` takes the model
+of the ``MQ_*`` contract in flight; ``stock`` PX4 has no ``MQ_*``, and its allocator takes the
+``CA_ROTORn_PX/PY`` geometry only while disarmed. Against stock PX4 ``adaptive`` cannot run:
+:func:`resolve_mode` turns it into ``morph`` with a one-line note, and the decisions say that the
+allocator keeps the geometry it was armed with. With ``push_geometry_on_land`` the companion hands
+that allocator the geometry of the vehicle that is there once it has landed and disarmed (eq 1 at
+the measured angles, minus the CoG of eq 13 with the estimated payload:
+:func:`allocator_geometry`), so the next take-off flies it.
+
 :class:`Companion` is driven by :meth:`Companion.on_flight`, :meth:`Companion.on_arms`,
 :meth:`Companion.on_link` and :meth:`Companion.step`; ``step`` returns a :class:`Step` with what to
 do (``move_rad``, ``hold``, ``push``) and what to record (``estimate``, ``decision``, ``log``). The
@@ -44,9 +54,10 @@ import numpy as np
 from bench.companion.dynamic_estimator import DynamicEstimator, DynamicGates
 from bench.companion.estimator import Gates, HoverEstimator, WindowEstimate
 from bench.companion.samples import ArmsSample
+from bench.devices.vehicle.firmware import FIRMWARES, Firmware
 from bench.devices.vehicle.flight_sample import FlightSample
 from bench.errors import BenchError
-from bench.model.geometry import X_CONFIG_RAD
+from bench.model.geometry import X_CONFIG_RAD, rotor_positions_body_m
 from bench.model.mass import mass_properties
 from bench.model.metrics import evaluate
 from bench.model.morphology import MorphologyResult, optimal_morphology
@@ -62,6 +73,33 @@ SOLVERS: tuple[Solver, ...] = get_args(Solver)
 #: (:mod:`bench.companion.dynamic_estimator`), in the climb, a rocking hold and while the arms move
 EstimatorKind = Literal["hover", "dynamic"]
 ESTIMATORS: tuple[EstimatorKind, ...] = get_args(EstimatorKind)
+#: said with every morphing decision against stock PX4
+ARMED_GEOMETRY_NOTE = "stock PX4: the allocator keeps the geometry it was armed with"
+
+
+def resolve_mode(mode: Mode, firmware: Firmware) -> tuple[Mode, str | None]:
+    """The mode the companion can run against ``firmware``, and a one-line note when it is not ``mode``."""
+    if firmware == "stock" and mode == "adaptive":
+        return "morph", (
+            "the flight controller lists no MQ_* parameters (stock PX4): it cannot take the adaptive model "
+            "of eq (15)-(21), so the companion runs mode morph instead: it estimates and morphs the arms in "
+            "flight while the allocator keeps the CA_ROTOR* geometry it was armed with"
+        )
+    return mode, None
+
+
+def allocator_geometry(spec: VehicleSpec, theta_rad: np.ndarray, payload: Payload | None) -> dict[str, float]:
+    """``CA_ROTORn_PX/PY`` for arms at ``theta_rad`` carrying ``payload``: eq (1) minus the CoG (eq 13).
+
+    PX4's rotor positions are relative to the CoG (body FRD, m); rotor n is the paper's rotor n + 1.
+    """
+    mp = mass_properties(spec, theta_rad, payload)
+    r = rotor_positions_body_m(theta_rad, spec.body.width_m, spec.arm.length_m)  # eq (1)
+    out: dict[str, float] = {}
+    for n in range(4):
+        out[f"CA_ROTOR{n}_PX"] = float(r[n, 0] - mp.cog_body_m[0])
+        out[f"CA_ROTOR{n}_PY"] = float(r[n, 1] - mp.cog_body_m[1])
+    return out
 
 
 @dataclass(frozen=True)
@@ -159,7 +197,13 @@ class Companion:
         gates: Gates = Gates(),
         dynamic_gates: DynamicGates = DynamicGates(),
         policy: Policy = Policy(),
+        firmware: Firmware = "modified",
+        push_geometry_on_land: bool = False,
     ) -> None:
+        if firmware not in FIRMWARES:
+            raise ValueError(f"firmware must be one of {', '.join(FIRMWARES)}, got {firmware!r}")
+        if firmware == "stock" and mode == "adaptive":
+            raise ValueError("stock PX4 cannot take the adaptive model: resolve_mode() gives the mode it can")
         if mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
         if solver not in SOLVERS:
@@ -167,6 +211,12 @@ class Companion:
         if estimator not in ESTIMATORS:
             raise ValueError(f"estimator must be one of {', '.join(ESTIMATORS)}, got {estimator!r}")
         self.spec = spec
+        self.firmware: Firmware = firmware
+        #: stock firmware: push CA_ROTORn_PX/PY once landed and disarmed after a flight
+        self.push_geometry_on_land = push_geometry_on_land and firmware == "stock" and mode in MORPHING_MODES
+        self._flown = False
+        #: the allocator geometries pushed between flights: (time_s, CA_ROTOR* values)
+        self.geometry_pushes: list[tuple[float, dict[str, float]]] = []
         self.mode: Mode = mode
         self.solver: Solver = solver
         self.policy = policy
@@ -200,6 +250,7 @@ class Companion:
     # --- inputs --------------------------------------------------------------------------------
     def on_flight(self, sample: FlightSample) -> None:
         self.airborne = sample.airborne
+        self._flown = self._flown or sample.airborne
         self.last_flight = sample
         if self.mode == "fixed":  # no servos: the arms are the X configuration, always still
             x = tuple(float(t) for t in X_CONFIG_RAD)
@@ -266,7 +317,30 @@ class Companion:
         if out.estimate is not None and out.estimate.usable and not self.faulted_arms and self.airborne:
             self._decide(now_s, out.estimate, out)
         self._push(now_s, out, force=fault_new)
+        self._push_geometry_if_landed(now_s, out)
         return out
+
+    def _push_geometry_if_landed(self, now_s: float, out: Step) -> None:
+        """Stock PX4, once landed and disarmed after a flight with the arms still: the allocator's geometry."""
+        s = self.last_flight
+        if not (self.push_geometry_on_land and self._flown and s is not None and not s.armed) or self.moving:
+            return
+        self._flown = False
+        est = self.basis or self.last_good
+        payload = self.payload_of(est) if est is not None else None
+        values = allocator_geometry(self.spec, np.asarray(self.theta_meas_rad), payload)
+        out.push = {**(out.push or {}), **values}
+        out.final = True
+        self.geometry_pushes.append((now_s, values))
+        what = (
+            "no payload"
+            if payload is None
+            else f"{payload.mass_kg:.3f} kg at ({payload.pos_body_m[0]:+.3f}, {payload.pos_body_m[1]:+.3f}) m"
+        )
+        out.log.append(
+            f"landed and disarmed: handing the allocator the geometry of the arms as they are, with {what} "
+            "(CA_ROTORn_PX/PY; stock PX4 takes it while disarmed, so the next take-off flies it)"
+        )
 
     def _check_faults(self, now_s: float, out: Step) -> bool:
         if not self.faulted_arms or self.mode not in MORPHING_MODES:
@@ -337,6 +411,8 @@ class Companion:
         if self.estimator_kind == "hover":  # eq (11)-(14) need still arms; the whole balance does not
             self.estimator.reset()
         out.move_rad = goal
+        if self.firmware == "stock":
+            reason = f"{reason} ({ARMED_GEOMETRY_NOTE})"
         out.decision = self._record(now_s, True, reason, result, saving_w)
 
     def _solve(self, payload: Payload) -> MorphologyResult:

@@ -34,6 +34,7 @@ def flight_sample(state: VehicleSnapshot, ct_n: tuple[float, ...]) -> FlightSamp
         rates_body_rad_s=state.rates_body_rad_s,
         vel_ned_m_s=state.vel_ned_m_s,
         airborne=state.armed and state.in_air,
+        armed=state.armed,
     )
 
 
@@ -80,9 +81,10 @@ class LockstepCompanion:
         if step.hold:
             vehicle.command_arms(state.theta_meas_rad)
         if step.push:
-            for name, value in step.push.items():
+            listed = {k: v for k, v in step.push.items() if k in vehicle.params}  # as the link: no unlisted name
+            for name, value in listed.items():
                 vehicle.set_param(name, value)
-            c.confirmed(step.push)
+            c.confirmed(listed)
         if self.recorder is not None:
             self._record(step, self.t0_ns + round(t * 1e9))
         if self.on_step is not None:

@@ -6,7 +6,7 @@ import contextlib
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from bench.companion.decision import MODES, SOLVERS, Companion, Mode, Solver
+from bench.companion.decision import MODES, SOLVERS, Companion, Mode, Solver, resolve_mode
 from bench.companion.shell import CompanionShell
 from bench.connect import open_arms
 from bench.devices.arms.base import ArmSet
@@ -39,8 +39,15 @@ def open_companion(
     recorder: Recorder | None = None,
     timeout_s: float = 15.0,
     echo: Callable[[str], None] | None = None,
+    push_geometry_on_land: bool = False,
 ) -> Iterator[CompanionShell]:
-    """``with open_companion(...) as shell: shell.run()``: the link and the arms are closed after."""
+    """``with open_companion(...) as shell: shell.run()``: the link and the arms are closed after.
+
+    The firmware is what the flight controller's parameter list says (:attr:`CompanionLink.firmware`);
+    against stock PX4 ``adaptive`` runs as ``morph`` (:func:`resolve_mode`), said in one line when the
+    loop starts. ``push_geometry_on_land`` (stock PX4 only) hands the allocator the geometry after
+    each landing; against the modified firmware it is said to do nothing.
+    """
     checked = check_mode(mode)
     solver_checked = check_solver(solver)
     parse(vehicle_url, allowed=MAVLINK_SCHEMES)  # one-line error for a bad URL before anything opens
@@ -55,7 +62,18 @@ def open_companion(
             arms = stack.enter_context(open_arms(arms_url, spec=spec, recorder=recorder))
         link = CompanionLink.connect(vehicle_url, timeout_s=timeout_s)
         stack.callback(link.close)
-        yield CompanionShell(Companion(spec, checked, solver=solver_checked), link, arms, recorder=recorder, echo=echo)
+        firmware = link.firmware
+        running, note = resolve_mode(checked, firmware)
+        notes = [note] if note else []
+        if push_geometry_on_land and firmware == "modified":
+            notes.append(
+                "--push-geometry-on-land does nothing here: the modified firmware takes the geometry in flight "
+                "(MQ_ARMn_DEG, MQ_COG_X/Y in mode adaptive)"
+            )
+        companion = Companion(
+            spec, running, solver=solver_checked, firmware=firmware, push_geometry_on_land=push_geometry_on_land
+        )
+        yield CompanionShell(companion, link, arms, recorder=recorder, echo=echo, notes=notes)
 
 
 def companion_recorder(

@@ -22,7 +22,7 @@ import dataclasses
 import logging
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 from google.protobuf.message import Message
@@ -78,6 +78,7 @@ class CompanionShell:
         recorder: Recorder | None = None,
         clock: Callable[[], float] = time.monotonic,
         echo: Callable[[str], None] | None = None,
+        notes: Sequence[str] = (),
     ) -> None:
         if arms is None and companion.mode != "fixed":
             raise ValueError(f"mode {companion.mode} needs the arm servos")
@@ -92,6 +93,8 @@ class CompanionShell:
         self._link_was_alive = True
         self._frozen: str | None = None
         self._held_frozen = False
+        #: said once when the loop starts (e.g. the mode the firmware allows instead of the one asked)
+        self.notes = list(notes)
 
     def stop(self) -> None:
         """Ask the loop to end (thread-safe; from a signal handler too)."""
@@ -108,7 +111,10 @@ class CompanionShell:
         if self.arms is not None:
             self.arms.torque_on()  # the driver first sets each goal to the present position: nothing jumps
             self.arms.start_polling(ARMS_POLL_HZ)
-        self._say(f"companion running: mode {self.companion.mode}", level=INFO)
+        c = self.companion
+        self._say(f"companion running: mode {c.mode} against the {c.firmware} firmware", level=INFO)
+        for note in self.notes:
+            self._say(note)
         try:
             while not self._stop.is_set() and (end is None or self._clock() < end):
                 self.tick()
@@ -171,8 +177,10 @@ class CompanionShell:
         if self.arms is not None and (step.hold or step.move_rad is not None):
             self._move(step)
         if step.push:
-            self.link.set_params(step.push)
-            self.stats.pushes += len(step.push)
+            dropped = self.link.set_params(step.push)  # never a name the flight controller did not list
+            self.stats.pushes += len(step.push) - len(dropped)
+            if dropped:
+                self._say(f"not sent (the flight controller does not list them): {', '.join(dropped)}")
 
     def _move(self, step: Step) -> None:
         assert self.arms is not None
@@ -189,9 +197,11 @@ class CompanionShell:
 
     def _say(self, text: str, level: m.Log.Level.ValueType = WARNING) -> None:
         self.stats.log.append(text)
-        (log.info if level == INFO else log.warning)(text)
         if self._echo is not None:
             self._echo(text)
+            log.info(text)  # shown by the echo already: not again through logging's last resort
+        else:
+            (log.info if level == INFO else log.warning)(text)
         self._write(LOG_TOPIC, log_message(text, time.time_ns(), level))
 
     def _write(self, topic: str, msg: Message) -> None:

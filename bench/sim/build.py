@@ -25,8 +25,12 @@ The vehicle's physics may differ from the model the firmware, the companion and 
 has, while the firmware's parameters and nominal model stay the paper's (``paper.toml``): a
 configured vehicle meeting the real one.
 
-The firmware personality is ``modified``: the PX4 with the ``MQ_*`` parameters of
-``firmware_params/README.md`` (mass, CoG, inertia and arm angles taken in flight).
+Firmware personalities (``firmware``): ``modified`` (the default), the PX4 with the ``MQ_*``
+parameters of ``firmware_params/README.md`` (mass, CoG, inertia and arm angles taken in flight);
+``stock``, PX4 as it ships: the same parameter file without any ``MQ_*`` row, the allocation of the
+``CA_ROTOR*`` geometry taken only while disarmed, the hover-thrust estimator for the mass
+(:mod:`bench.sim.vehicle.vehicle`). The stock firmware has one controller; ``controller=adaptive``
+with it is refused, ``conventional`` is its own.
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ from typing import TYPE_CHECKING, Literal, get_args
 
 from bench.bounds import FLIGHT_PAYLOAD
 from bench.checks import MAX_SEED, check_int, check_number
+from bench.devices.vehicle.firmware import FIRMWARES, Firmware
 from bench.errors import UserError
 from bench.model.vehicle import Payload, VehicleSpec
 from bench.sim.mavlink.endpoint import EndpointAddress, UdpEndpoint
@@ -52,7 +57,6 @@ if TYPE_CHECKING:
 
 Airframe = Literal["morphing", "fixed"]
 Controller = Literal["adaptive", "conventional"]
-Firmware = Literal["modified"]
 #: PX4 SITL's default links: offboard API (MAVSDK) on 14540, ground station on 14550
 DEFAULT_LINKS = ("udpout://127.0.0.1:14540", "udpout://127.0.0.1:14550")
 #: the options :func:`sim_spec` takes (``bench sim`` flags and ``sim://`` keys use these names)
@@ -167,7 +171,13 @@ def sim_spec(
     """
     airframe = _choice(label("vehicle"), vehicle, get_args(Airframe))
     ctl = None if controller is None else _choice(label("controller"), controller, get_args(Controller))
-    fw = _choice(label("firmware"), firmware, get_args(Firmware))
+    fw = _choice(label("firmware"), firmware, FIRMWARES)
+    if fw == "stock" and ctl == "adaptive":
+        raise UserError(
+            f"{label('controller')} adaptive needs the modified firmware (MQ_*): stock PX4 has only its own "
+            f"controller (leave {label('controller')} out, or give {label('firmware')} modified)",
+            field=label("controller"),
+        )
     payload = _payload(label, "payload", payload_mass, payload_at)
     pickup = _payload(label, "pickup", pickup_mass, pickup_at)
     check_int(label("seed"), seed, ge=0, le=MAX_SEED)
@@ -199,7 +209,8 @@ class SimBench:
     spec: SimSpec
     vehicle: SimVehicle
     params: ParamTable
-    #: names the spec's ``params_file`` holds that the firmware lacks (served over MAVLink, unused)
+    #: names the spec's ``params_file`` holds that the firmware lacks (the modified firmware serves
+    #: them over MAVLink, unused; the stock one skips them, as PX4's ``param load`` does)
     unused_params: list[str]
     #: the real-time runner behind the spec's links (None without links: step ``vehicle`` yourself)
     sitl: Sitl | None
@@ -212,18 +223,23 @@ def build_sim(spec: SimSpec, *, devices: Sequence[SimDevice] = (), recorder: Fra
     ``recorder`` gets its MAVLink frames; both need links. Raises UserError (a bad parameter file).
     """
     from bench.sim.vehicle.gain_sets import gain_set
-    from bench.sim.vehicle.param_defs import DEFAULT_PARAMS
+    from bench.sim.vehicle.param_defs import param_table
     from bench.sim.vehicle.vehicle import SimVehicle
     from bench.vehicles import load_vehicle
 
     if (devices or recorder is not None) and not spec.links:
         raise UserError("simulated devices and the MAVLink recorder need at least one MAVLink link", field="links")
-    table, unused = ParamTable.load(FIRMWARE_PARAMS, spec.params_file, under=gain_set(spec.gains, load_vehicle()))
+    names = param_table(load_vehicle(), spec.firmware)
+    only = names if spec.firmware == "stock" else None
+    table, unused = ParamTable.load(
+        FIRMWARE_PARAMS, spec.params_file, under=gain_set(spec.gains, load_vehicle()), only=only
+    )
     vehicle = SimVehicle(
         spec.plant,  # None: the paper's; the firmware's model is the paper's either way
-        params={k: v for k, v in table.values().items() if k in DEFAULT_PARAMS},
+        params={k: v for k, v in table.values().items() if k in names},
         vehicle=spec.airframe,
         controller=spec.controller,
+        firmware=spec.firmware,
         payload=spec.payload,
         seed=spec.seed,
         noise=spec.noise,

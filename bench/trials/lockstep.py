@@ -25,10 +25,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from bench.companion.decision import Companion, Step
+from bench.companion.decision import Companion, Step, resolve_mode
 from bench.companion.estimator import WindowEstimate
 from bench.companion.lockstep import LockstepCompanion
 from bench.devices.vehicle.base import FlightLimits
+from bench.devices.vehicle.firmware import firmware_of
 from bench.errors import BenchError
 from bench.sim.build import build_sim
 from bench.sim.lockstep_link import LockstepVehicle
@@ -97,12 +98,9 @@ def fly_lockstep(
     """
     sim = build_sim(sim_spec_for(spec, params=params, noise=noise, links=(), plant=plant))
     vehicle = sim.vehicle
-    companion = Companion(
-        load_vehicle(),
-        spec.variant.companion,
-        solver=spec.solver,  # type: ignore[arg-type]  # checked by check_spec
-        estimator=spec.estimator,  # type: ignore[arg-type]
-    )
+    companion, note = lockstep_companion(spec, vehicle)
+    if note is not None and progress is not None:
+        progress(note)
     f = Flight(spec, clock=lambda: vehicle.time_s)
     t0_ns = time.time_ns()
     with _recorder(record, {"trial": spec.kind, "runner": "lockstep", **spec.to_dict()}) as rec:
@@ -140,6 +138,24 @@ def fly_lockstep(
     ticks = round(vehicle.time_s / vehicle.dt_s) - ticks0
     run = LockstepRun(ticks, ticks * vehicle.dt_s, wall_s, vehicle.crashed)
     return LockstepFlight(summary, f, companion, vehicle, run)
+
+
+def lockstep_companion(
+    spec: TrialSpec, vehicle: SimVehicle, *, push_geometry_on_land: bool = False
+) -> tuple[Companion, str | None]:
+    """The companion ``spec`` asks for, in the mode the vehicle's firmware allows (read from its
+    parameter names, as the real link reads the list), and the note when that is not the mode asked."""
+    firmware = firmware_of(vehicle.params)
+    mode, note = resolve_mode(spec.variant.companion, firmware)
+    companion = Companion(
+        load_vehicle(),
+        mode,
+        solver=spec.solver,  # type: ignore[arg-type]  # checked by check_spec
+        estimator=spec.estimator,  # type: ignore[arg-type]
+        firmware=firmware,
+        push_geometry_on_land=push_geometry_on_land,
+    )
+    return companion, note
 
 
 def _prime(vehicle: SimVehicle, loop: LockstepCompanion, prior: WindowEstimate) -> None:

@@ -6,7 +6,10 @@
 
 Top-level keys: ``kind`` (``hover`` | ``grasp``), ``vehicle`` (``morphing`` | ``morphing-conventional``
 | ``fixed`` | ``morphing-at-x``, :mod:`bench.trials.variants`), ``solver`` (the companion's: ``exact`` |
-``paper``, eq 10 in the loop), ``estimator`` (``hover`` | ``dynamic``), ``gains`` (the firmware's
+``paper``, eq 10 in the loop), ``estimator`` (``hover`` | ``dynamic``), ``firmware`` (``modified``, the
+``MQ_*`` contract, | ``stock``, PX4 as it ships; default: the vehicle's, stock for ``fixed`` and
+``morphing-conventional``; ``morphing`` on ``stock`` runs its companion as ``morph``, said in one
+line), ``gains`` (the firmware's
 rate-loop gain set: ``bench`` | ``bench-i50`` | ``px4``), ``seed``; tables ``[payload]`` (mounted from the start:
 ``mass_kg``, ``at_m = [x, y]`` body frame), ``[flight]`` (``takeoff_alt_m``, ``hover_s``,
 ``waypoints_ned_m`` = a list of [north, east, down] visited before the hold), ``[grasp]`` (the
@@ -29,6 +32,7 @@ from typing import Any
 from bench.bounds import FLIGHT_PAYLOAD
 from bench.checks import MAX_SEED, check_int, check_number
 from bench.companion.decision import ESTIMATORS, SOLVERS
+from bench.devices.vehicle.firmware import FIRMWARES
 from bench.errors import SpecError
 from bench.sim.build import DEFAULT_LINKS, SimSpec, sim_spec
 from bench.sim.vehicle.gain_sets import GAIN_SETS
@@ -50,6 +54,8 @@ class TrialSpec:
     estimator: str = "dynamic"
     #: the simulated firmware's rate-loop gain set (``bench.sim.vehicle.gain_sets``)
     gains: str = "bench"
+    #: the firmware personality (``modified`` | ``stock``); "" is the vehicle's own
+    firmware: str = ""
     seed: int = 1
     payload_mass_kg: float = 0.0
     payload_at_m: tuple[float, float] = (0.0, 0.0)
@@ -72,6 +78,11 @@ class TrialSpec:
         return VARIANTS[self.vehicle]
 
     @property
+    def firmware_flown(self) -> str:
+        """The firmware personality flown: ``firmware``, or the vehicle's own."""
+        return self.firmware or self.variant.firmware
+
+    @property
     def hover_ned_m(self) -> tuple[float, float, float]:
         return (0.0, 0.0, -self.takeoff_alt_m)
 
@@ -79,7 +90,7 @@ class TrialSpec:
         return dataclasses.asdict(self)
 
 
-_TOP = {"kind", "vehicle", "solver", "estimator", "gains", "seed", "payload", "flight", "grasp", "limits"}
+_TOP = {"kind", "vehicle", "solver", "estimator", "gains", "firmware", "seed", "payload", "flight", "grasp", "limits"}
 _TABLES: dict[str, set[str]] = {
     "payload": {"mass_kg", "at_m"},
     "flight": {"takeoff_alt_m", "hover_s", "waypoints_ned_m", "settle_hold_s"},
@@ -123,7 +134,7 @@ def parse_trial_spec(data: dict[str, Any], *, kind: str | None = None) -> TrialS
         raise SpecError(f"kind: must be one of {', '.join(KINDS)}, got {values['kind']!r}", field="kind")
     if "vehicle" in data:
         values["vehicle"] = variant(str(data["vehicle"])).name
-    for key in ("solver", "estimator", "gains"):
+    for key in ("solver", "estimator", "gains", "firmware"):
         if key in data:
             values[key] = data[key]
     if "seed" in data:
@@ -158,9 +169,10 @@ def _field(table: str, key: str, name: str, value: Any) -> dict[str, Any]:
 def check_spec(spec: TrialSpec) -> TrialSpec:
     """Cross-field checks: setpoints inside the limits, the hold's settling shorter than the hold."""
     variant(spec.vehicle)
-    for key, choices in (("solver", SOLVERS), ("estimator", ESTIMATORS), ("gains", GAIN_SETS)):
+    named = (("solver", SOLVERS), ("estimator", ESTIMATORS), ("gains", GAIN_SETS), ("firmware", FIRMWARES))
+    for key, choices in named:
         value = getattr(spec, key)
-        if value not in choices:
+        if value not in choices and not (key == "firmware" and value == ""):
             raise SpecError(f"{key}: must be one of {', '.join(choices)}, got {value!r}", field=key)
     if spec.kind not in KINDS:
         raise SpecError(f"kind: must be one of {', '.join(KINDS)}, got {spec.kind!r}", field="kind")
@@ -242,9 +254,11 @@ def sim_spec_for(
     parameter memory (a ``.params`` file), ``links`` its MAVLink endpoints (none: lockstep), ``plant``
     the vehicle file of its physics (None: the paper's, the model's)."""
     v = spec.variant
+    firmware = spec.firmware_flown
     return sim_spec(
         vehicle=v.airframe,
-        controller=v.controller,
+        controller=v.controller if firmware == "modified" else None,
+        firmware=firmware,
         payload_mass=spec.payload_mass_kg,
         payload_at=spec.payload_at_m,
         pickup_mass=spec.pickup_mass_kg if spec.kind == "grasp" else 0.0,
@@ -277,6 +291,7 @@ def lockstep_hover_spec(sim: SimSpec, hover_s: float) -> TrialSpec:
             payload_mass_kg=payload.mass_kg if payload else 0.0,
             payload_at_m=payload.pos_body_m if payload else (0.0, 0.0),
             gains=sim.gains,
+            firmware=sim.firmware,
             hover_s=float(hover_s),
             settle_hold_s=float(hover_s) / 2,
         )

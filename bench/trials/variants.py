@@ -2,12 +2,15 @@
 
 * ``morphing``: the morphing frame, the adaptive controller (``MQ_CTRL_MODE`` 1) and the adaptive
   companion (estimate, morph, push the model) - the paper's method;
-* ``morphing-conventional``: the morphing frame with the conventional controller (``MQ_CTRL_MODE``
-  0: the X geometry, the CoG at the centre, the nominal mass and inertia) and a companion that
-  estimates and morphs the arms but pushes nothing - the paper's "morphing quadrotor with the
-  conventional quadrotor controller", and what an unmodified PX4 allows in flight;
-* ``fixed``: the fixed X quadrotor (no arm servos) with the conventional controller; the companion
-  only estimates.
+* ``morphing-conventional``: the morphing frame on stock PX4 (firmware ``stock``: the allocation of
+  the X geometry it was armed with, the CoG at the centre, the nominal mass and inertia; the
+  hover-thrust estimator for the collective) and a companion that estimates and morphs the arms
+  but pushes nothing - the paper's "morphing quadrotor with the conventional quadrotor
+  controller", which is what an unmodified PX4 allows in flight;
+* ``fixed``: the fixed X quadrotor (no arm servos) on stock PX4; the companion only estimates.
+
+The stock firmware's controller is, to the last digit, the modified firmware's conventional one
+(``MQ_CTRL_MODE`` 0) until someone sets ``CA_ROTOR*``; ``tests/trials`` checks it.
 
 One more, not the paper's: ``morphing-at-x``, the morphing frame whose arms stay at X (conventional
 controller, an estimate-only companion) - the fixed X flown on the morphing frame's servos, a check
@@ -29,14 +32,16 @@ class Variant:
     airframe: Airframe
     controller: Controller
     companion: Mode
+    #: the firmware personality it flies (``bench.sim.vehicle.param_defs.FIRMWARES``)
+    firmware: str = "modified"
 
 
 VARIANTS: dict[str, Variant] = {
     v.name: v
     for v in (
         Variant("morphing", "morphing", "adaptive", "adaptive"),
-        Variant("morphing-conventional", "morphing", "conventional", "morph"),
-        Variant("fixed", "fixed", "conventional", "fixed"),
+        Variant("morphing-conventional", "morphing", "conventional", "morph", "stock"),
+        Variant("fixed", "fixed", "conventional", "fixed", "stock"),
         Variant("morphing-at-x", "morphing", "conventional", "estimate-only"),
     )
 }

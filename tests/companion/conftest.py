@@ -60,9 +60,11 @@ def sim_bench(tmp_path: Path, truth_record: Path | None = None, **options) -> It
 
 
 @contextlib.contextmanager
-def companion_process(bench: SimBench, record: Path, mode: str = "adaptive") -> Iterator[subprocess.Popen]:
-    """``bench companion`` in its own process; stopped with Ctrl-C (SIGINT) at the end."""
-    args = [sys.executable, "-m", "bench.cli", "companion", "--vehicle", bench.companion_url, "--mode", mode]
+def companion_process(
+    bench: SimBench, record: Path, mode: str = "adaptive", extra: tuple[str, ...] = ()
+) -> Iterator[subprocess.Popen]:
+    """``bench companion`` in its own process (``extra``: more flags); stopped with Ctrl-C (SIGINT) at the end."""
+    args = [sys.executable, "-m", "bench.cli", "companion", "--vehicle", bench.companion_url, "--mode", mode, *extra]
     if mode != "fixed":
         args += ["--arms", f"serial://{bench.dxl_path}?{TWIN_BUS_OPTIONS}"]
     proc = subprocess.Popen([*args, "--record", str(record)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -3,8 +3,12 @@
 What it reads and sets for the companion (:mod:`bench.companion`): as a companion computer it is
 the flight controller's own system (1) with component 191 (MAV_COMP_ID_ONBOARD_COMPUTER) and a
 MAV_TYPE_ONBOARD_CONTROLLER heartbeat each second (PX4 takes exactly that for its onboard partner;
-system 255 would be a ground station). At connect it reads CA_ROTORn_CT (thrust at full output per
-rotor) and asks the streams it needs with SET_MESSAGE_INTERVAL: ACTUATOR_OUTPUT_STATUS (the four
+system 255 would be a ground station). At connect it reads the flight controller's whole parameter
+list (PARAM_REQUEST_LIST): the names it has (:attr:`CompanionLink.param_names`; the companion never
+sends another, :meth:`CompanionLink.set_params` drops it), which firmware that is
+(:attr:`CompanionLink.firmware`: ``modified`` when every ``MQ_*`` name of the model contract is
+listed, else ``stock``) and CA_ROTORn_CT (thrust at full output per rotor). Then it asks the
+streams it needs with SET_MESSAGE_INTERVAL: ACTUATOR_OUTPUT_STATUS (the four
 normalised motor outputs u_i; thrust f_i = CA_ROTORn_CT u_i^2), ATTITUDE, LOCAL_POSITION_NED and
 EXTENDED_SYS_STATE (landed state).
 
@@ -23,10 +27,11 @@ import time
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from bench.devices.vehicle import param_codec
+from bench.devices.vehicle.firmware import Firmware, firmware_of
 from bench.devices.vehicle.flight_sample import FlightSample, thrust_from_outputs
-from bench.devices.vehicle.mavlink_session import ECHO_TIMEOUT_S, Identity, MavlinkSession, SessionClient
-from bench.errors import DeviceError, DeviceTimeout
+from bench.devices.vehicle.mavlink_session import Identity, MavlinkSession, SessionClient
+from bench.devices.vehicle.params_file import ParamEntry
+from bench.errors import DeviceError
 
 #: system 1 (the flight controller's own), MAV_COMP_ID_ONBOARD_COMPUTER, MAV_TYPE_ONBOARD_CONTROLLER
 IDENTITY = Identity(system=1, component=191, mav_type=18)
@@ -56,20 +61,26 @@ class CompanionLink(SessionClient):
         self._position: Any = None
         #: CA_ROTORn_CT: thrust at full output per rotor (N), read at connect
         self.thrust_full_n: tuple[float, ...] = ()
+        #: the flight controller's parameters as listed at connect (name -> entry)
+        self.params: dict[str, ParamEntry] = {}
+        #: pushes not sent because the flight controller does not list the name
+        self.unlisted: list[str] = []
 
     @classmethod
     def connect(
         cls, connection: str, *, timeout_s: float = 10.0, clock: Callable[[], float] = time.monotonic
     ) -> CompanionLink:
-        """Open the link, wait for the autopilot, read CA_ROTORn_CT and ask for the streams.
+        """Open the link, wait for the autopilot, read its parameter list and ask for the streams.
 
-        DeviceTimeout when the autopilot or a CA_ROTORn_CT does not come within ``timeout_s``;
-        DeviceError when the autopilot refuses a stream or gives a thrust coefficient that is not one.
+        DeviceTimeout when the autopilot or its whole parameter list does not come within
+        ``timeout_s``; DeviceError when the autopilot refuses a stream, lacks a CA_ROTORn_CT or gives
+        a thrust coefficient that is not one.
         """
         session = MavlinkSession.open(connection, IDENTITY, timeout_s=timeout_s, clock=clock)
         link = cls(session, clock=clock)
         try:
-            link.thrust_full_n = tuple(link._thrust_coefficient(n, timeout_s) for n in range(4))
+            link.params = {e.name: e for e in session.read_param_list(timeout_s=timeout_s)}
+            link.thrust_full_n = tuple(link._thrust_coefficient(n) for n in range(4))
             for name, hz in STREAMS_HZ.items():
                 result = session.set_message_interval(name, hz)
                 # no ack at all is let pass (the stream may still come; poll() then waits for it)
@@ -83,15 +94,24 @@ class CompanionLink(SessionClient):
             raise
         return link
 
-    def _thrust_coefficient(self, rotor: int, timeout_s: float) -> float:
+    def _thrust_coefficient(self, rotor: int) -> float:
         name = f"CA_ROTOR{rotor}_CT"
-        retries = max(0, math.ceil(timeout_s / ECHO_TIMEOUT_S) - 1)
-        entry = self.session.read_param(name, timeout_s=ECHO_TIMEOUT_S, retries=retries)
+        entry = self.params.get(name)
         if entry is None:
-            raise DeviceTimeout(f"{self.connection}: the flight controller did not give {name} within {timeout_s:g} s")
+            raise DeviceError(f"{self.connection}: the flight controller lists no {name} (is it a PX4 multicopter?)")
         if not (math.isfinite(entry.value) and entry.value > 0):
             raise DeviceError(f"{self.connection}: {name} = {entry.value:g} N is not a thrust coefficient (> 0)")
         return entry.value
+
+    @property
+    def param_names(self) -> frozenset[str]:
+        """The names the flight controller listed at connect."""
+        return frozenset(self.params)
+
+    @property
+    def firmware(self) -> Firmware:
+        """``modified`` when the flight controller lists the whole MQ_* model contract, else ``stock``."""
+        return firmware_of(self.params)
 
     # --- state (the connection, target system and armed flag: SessionClient's) ----------------
     @property
@@ -131,13 +151,20 @@ class CompanionLink(SessionClient):
             rates_body_rad_s=(float(att.rollspeed), float(att.pitchspeed), float(att.yawspeed)),
             vel_ned_m_s=(float(pos.vx), float(pos.vy), float(pos.vz)),
             airborne=self.armed and self.landed_state == MAV_LANDED_STATE_IN_AIR,
+            armed=self.armed,
         )
 
     # --- parameters ---------------------------------------------------------------------------
-    def set_params(self, values: Mapping[str, float]) -> None:
-        """Send each value now (REAL32); confirmation comes through :meth:`take_echoes`."""
+    def set_params(self, values: Mapping[str, float]) -> list[str]:
+        """Send each value now, in the type the flight controller listed; the names it did not list
+        are not sent (returned, and kept in :attr:`unlisted`). Confirmation comes through
+        :meth:`take_echoes`."""
+        dropped = [name for name in values if name not in self.params]
+        self.unlisted.extend(dropped)
         for name, value in values.items():
-            self.session.start_write(name, float(value), param_codec.REAL32)
+            if name in self.params:
+                self.session.start_write(name, float(value), self.params[name].type)
+        return dropped
 
     def take_echoes(self) -> list[tuple[str, float, str]]:
         """(name, value, "ok" | "failed: ...") for every push settled since the last call."""

@@ -36,6 +36,8 @@ class FlightSample:
     vel_ned_m_s: tuple[float, float, float]
     #: in the air (MAV_LANDED_STATE_IN_AIR) and armed
     airborne: bool
+    #: armed (HEARTBEAT's MAV_MODE_FLAG_SAFETY_ARMED), in the air or not
+    armed: bool = False
 
     @property
     def tilt_rad(self) -> float:

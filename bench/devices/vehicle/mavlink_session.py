@@ -66,6 +66,13 @@ HEARTBEAT_PERIOD_S = 1.0
 #: a parameter write: seconds per try, and tries after the first (MAVSDK: 0.5 s, 3 retries for a command)
 ECHO_TIMEOUT_S = 0.5
 RETRIES = 3
+#: a PARAM_VALUE answering a read by name carries this index (uint16 -1)
+INDEX_BY_NAME = 65535
+#: PARAM_REQUEST_READs by index sent at once for the gaps of a list read
+GAP_REQUESTS = 20
+
+#: progress(done, total) of a long read
+Progress = Callable[[int, int], None]
 #: the shortest wait of one receive (so a due heartbeat or re-send is never more than this late)
 _MIN_WAIT_S = 0.001
 
@@ -369,6 +376,41 @@ class MavlinkSession:
                 if str(msg.param_id) == name:
                     return param_entry(msg)
         return None
+
+    def read_param_list(
+        self, *, timeout_s: float = 60.0, gap_s: float = 1.0, progress: Progress | None = None
+    ) -> list[ParamEntry]:
+        """Every parameter, in index order (PARAM_REQUEST_LIST, then missing indices one by one).
+
+        ``gap_s`` of silence in the stream triggers the re-requests; the whole read must finish
+        within ``timeout_s`` (DeviceTimeout otherwise, saying how many arrived).
+        """
+        deadline = self.now() + timeout_s
+        by_index: dict[int, ParamEntry] = {}
+        count: int | None = None
+        self.request_param_list()
+        while count is None or len(by_index) < count:
+            gap_deadline = min(deadline, self.now() + gap_s)
+            msg = self.recv(["PARAM_VALUE"], gap_deadline)
+            if msg is None:
+                if self.now() >= deadline:
+                    got = f"{len(by_index)} of {count}" if count is not None else "none"
+                    raise DeviceTimeout(
+                        f"parameter list from {self.connection} incomplete after {timeout_s:g} s ({got} received)"
+                    )
+                if count is None:
+                    self.request_param_list()
+                else:
+                    for index in [i for i in range(count) if i not in by_index][:GAP_REQUESTS]:
+                        self.request_param(index=index)
+                continue
+            if count is None:
+                count = int(msg.param_count)
+            if msg.param_index != INDEX_BY_NAME and 0 <= msg.param_index < count:
+                if msg.param_index not in by_index and progress is not None:
+                    progress(len(by_index) + 1, count)
+                by_index[msg.param_index] = param_entry(msg)
+        return [by_index[i] for i in range(count)]
 
     # --- writing parameters -------------------------------------------------------------------
     def start_write(

@@ -23,7 +23,7 @@ the process environment is left alone.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from types import TracebackType
 
@@ -32,20 +32,13 @@ from bench.devices.vehicle.mavlink_session import (
     RETRIES,
     Identity,
     MavlinkSession,
+    Progress,
     SessionClient,
-    param_entry,
 )
 from bench.devices.vehicle.params_file import ParamEntry
-from bench.errors import DeviceTimeout
 
 #: system 255, MAV_COMP_ID_MISSIONPLANNER, MAV_TYPE_GENERIC: not a GCS (see the module docstring)
 IDENTITY = Identity(system=255, component=190, mav_type=0)
-#: a PARAM_VALUE answering a read by name carries this index (uint16 -1)
-INDEX_BY_NAME = 65535
-#: PARAM_REQUEST_READs by index sent at once for the gaps of a pull
-GAP_REQUESTS = 20
-
-Progress = Callable[[int, int], None]
 
 
 @dataclass
@@ -89,33 +82,7 @@ class ParamClient(SessionClient):
         ``gap_s`` of silence in the stream triggers the re-requests; the whole pull must finish
         within ``timeout_s`` (DeviceTimeout otherwise, saying how many arrived).
         """
-        s = self.session
-        deadline = s.now() + timeout_s
-        by_index: dict[int, ParamEntry] = {}
-        count: int | None = None
-        s.request_param_list()
-        while count is None or len(by_index) < count:
-            gap_deadline = min(deadline, s.now() + gap_s)
-            msg = s.recv(["PARAM_VALUE"], gap_deadline)
-            if msg is None:
-                if s.now() >= deadline:
-                    got = f"{len(by_index)} of {count}" if count is not None else "none"
-                    raise DeviceTimeout(
-                        f"parameter list from {self.connection} incomplete after {timeout_s:g} s ({got} received)"
-                    )
-                if count is None:
-                    s.request_param_list()
-                else:
-                    for index in [i for i in range(count) if i not in by_index][:GAP_REQUESTS]:
-                        s.request_param(index=index)
-                continue
-            if count is None:
-                count = int(msg.param_count)
-            if msg.param_index != INDEX_BY_NAME and 0 <= msg.param_index < count:
-                if msg.param_index not in by_index and progress is not None:
-                    progress(len(by_index) + 1, count)
-                by_index[msg.param_index] = param_entry(msg)
-        return [by_index[i] for i in range(count)]
+        return self.session.read_param_list(timeout_s=timeout_s, gap_s=gap_s, progress=progress)
 
     def push(
         self,

@@ -9,7 +9,7 @@ keeps alphabetical as PX4 does.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Collection, Iterable, Mapping
 from pathlib import Path
 
 from bench import shipped
@@ -40,6 +40,7 @@ class ParamTable:
         overlay: str | Path | None = None,
         *,
         under: Mapping[str, float] | None = None,
+        only: Collection[str] | None = None,
     ) -> tuple[ParamTable, list[str]]:
         """The table of ``path`` with ``overlay``'s values on top; also the overlay's names new to ``path``.
 
@@ -47,15 +48,23 @@ class ParamTable:
         wins for the names it sets; its names must be in ``path`` (:class:`ParamError`). An
         overlay name the base file lacks is appended (served, like any parameter); an overlay row
         whose type differs from the base raises :class:`ParamError`.
+
+        ``only`` (the stock firmware's names) keeps just those rows of ``path``, and an overlay name
+        outside it is skipped (still returned among the new names) rather than appended: PX4's own
+        ``param load`` ignores a name it does not have (``src/lib/parameters/parameters.cpp``,
+        ``param_import_callback``: "ignoring unrecognised parameter").
         """
-        table = cls(read_params(path))
+        entries = read_params(path)
+        table = cls(entries if only is None else [e for e in entries if e.name in only])
         for name, value in (under or {}).items():
             table.set(name, value)
         added: list[str] = []
         if overlay is not None:
             for entry in read_params(overlay):
                 current = table.get(entry.name)
-                if current is None:
+                if current is None and only is not None:
+                    added.append(entry.name)
+                elif current is None:
                     table._index[entry.name] = len(table._entries)
                     table._entries.append(entry)
                     added.append(entry.name)

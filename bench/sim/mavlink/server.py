@@ -350,7 +350,10 @@ class MavlinkServer:
         name = str(msg.param_id)
         entry = self.params.get(name)
         if entry is None:
-            return  # unknown: no reply
+            # PX4 v1.14 (src/modules/mavlink/mavlink_parameters.cpp, PARAM_SET): an unknown name gets no
+            # PARAM_VALUE, only this text at severity INFO (newer PX4 sends PARAM_ERROR instead)
+            self.statustext(M.MAV_SEVERITY_INFO, f"[pm] unknown param: {name}")
+            return
         index = self.params.index_of(name)
         if msg.param_type != entry.type:
             self.statustext(

@@ -8,7 +8,10 @@ only the :class:`ControlModel` they use:
   the companion pushes (``MQ_MASS``, ``MQ_J*``, ``CA_ROTORn_PX/PY`` relative to the CoG) — A is
   rebuilt whenever they change (eq 22);
 - ``conventional`` (0): the paper's conventional quadrotor controller — the fixed X geometry with
-  the CoG at the centre and the nominal mass and inertia of the vehicle without payload.
+  the CoG at the centre and the nominal mass and inertia of the vehicle without payload;
+- ``stock`` (stock PX4, no ``MQ_*``): the nominal mass and inertia, the allocation of the
+  ``CA_ROTORn_PX/PY`` geometry (the X one until someone sets it; the vehicle takes a change only
+  while disarmed, :class:`~bench.sim.vehicle.vehicle.SimVehicle`).
 
 Position setpoints pass through a reference generator that respects the PX4 speed and
 acceleration limits (``MPC_*``); the position PID (eq 15) tracks that reference.
@@ -117,6 +120,8 @@ class ControlModel:
     a_inv_rows: tuple[tuple[float, float, float, float], ...]
     #: rotor thrust at full output per rotor (N), CA_ROTORn_CT
     thrust_full_n: tuple[float, float, float, float]
+    #: the rotor positions the allocation was built from (m, body FRD, relative to the CoG it assumes)
+    rotor_xy_m: tuple[tuple[float, float], ...] = ()
 
 
 def _vec3(v: np.ndarray) -> Vec3:
@@ -144,6 +149,7 @@ def _model(
         inertia_kg_m2=(_vec3(inertia[0]), _vec3(inertia[1]), _vec3(inertia[2])),
         a_inv_rows=tuple(_vec4(row) for row in a_inv),
         thrust_full_n=_vec4(ct),
+        rotor_xy_m=tuple((float(p[0]), float(p[1])) for p in rotor_pos_cog_m),
     )
 
 
@@ -151,6 +157,14 @@ def _rotor_params(params: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
     km = np.array([params[f"CA_ROTOR{n}_KM"] for n in range(4)])
     ct = np.array([params[f"CA_ROTOR{n}_CT"] for n in range(4)])
     return km, ct
+
+
+def _rotor_geometry(params: Mapping[str, float]) -> np.ndarray:
+    """CA_ROTORn_PX/PY as rotor positions (m, body FRD, relative to the CoG; z 0)."""
+    r = np.zeros((4, 3))
+    for n in range(4):
+        r[n, 0], r[n, 1] = params[f"CA_ROTOR{n}_PX"], params[f"CA_ROTOR{n}_PY"]
+    return r
 
 
 def adaptive_model(params: Mapping[str, float]) -> ControlModel:
@@ -162,11 +176,8 @@ def adaptive_model(params: Mapping[str, float]) -> ControlModel:
             [params["MQ_JXZ"], params["MQ_JYZ"], params["MQ_JZZ"]],
         ]
     )
-    r = np.zeros((4, 3))
-    for n in range(4):
-        r[n, 0], r[n, 1] = params[f"CA_ROTOR{n}_PX"], params[f"CA_ROTOR{n}_PY"]
     km, ct = _rotor_params(params)
-    return _model("adaptive", params["MQ_MASS"], j, r, km, ct)
+    return _model("adaptive", params["MQ_MASS"], j, _rotor_geometry(params), km, ct)
 
 
 def conventional_model(spec: VehicleSpec, params: Mapping[str, float]) -> ControlModel:
@@ -177,8 +188,24 @@ def conventional_model(spec: VehicleSpec, params: Mapping[str, float]) -> Contro
     return _model("conventional", spec.total_mass_kg, mp.inertia_body_kg_m2, r, km, ct)
 
 
+def stock_model(spec: VehicleSpec, params: Mapping[str, float]) -> ControlModel:
+    """Stock PX4: the allocation from CA_ROTORn_PX/PY/KM/CT, the nominal airframe's mass and inertia.
+
+    PX4 knows no mass or inertia: its rate loop outputs a normalised torque whose gains were tuned
+    on the nominal airframe (here: its inertia), and the hover-thrust estimator learns the
+    collective (``MPC_USE_HTE``). Its allocator's effectiveness matrix is eq (4) of the CA_ROTOR*
+    geometry (``ActuatorEffectivenessRotors::computeEffectivenessMatrix``).
+    """
+    mp = mass_properties(spec, X_CONFIG_RAD)
+    km, ct = _rotor_params(params)
+    return _model("stock", spec.total_mass_kg, mp.inertia_body_kg_m2, _rotor_geometry(params), km, ct)
+
+
 def control_model(spec: VehicleSpec, params: Mapping[str, float]) -> ControlModel:
-    """The model ``MQ_CTRL_MODE`` selects: 1 adaptive, 0 conventional (ValueError if it cannot be built)."""
+    """The model the firmware flies: stock PX4 (no ``MQ_CTRL_MODE``) its CA_ROTOR* allocation, the
+    modified one as ``MQ_CTRL_MODE`` selects: 1 adaptive, 0 conventional (ValueError if it cannot be built)."""
+    if "MQ_CTRL_MODE" not in params:
+        return stock_model(spec, params)
     if int(params["MQ_CTRL_MODE"]) == 1:
         return adaptive_model(params)
     return conventional_model(spec, params)

@@ -21,6 +21,12 @@ Derived rule (a modified firmware recomputing its geometry): setting any ``MQ_AR
 ``CA_ROTORn_P*`` directly overrides that until the next ``MQ_ARM``/``MQ_COG`` change: the
 allocation (eq 22) always reads ``CA_ROTORn_PX/PY``.
 
+Two firmware personalities (:data:`bench.devices.vehicle.firmware.FIRMWARES`): ``modified``, the PX4 with the ``MQ_*`` set above
+(``firmware_params/README.md``), and ``stock``, PX4 as it ships: the same table without any
+``MQ_*`` name (:func:`param_table`), whose allocator takes ``CA_ROTORn_PX/PY`` only while disarmed
+(:class:`bench.sim.vehicle.vehicle.SimVehicle` holds a change made while armed back until the
+disarm, as PX4's ``ControlAllocator::Run`` does).
+
 Rate-loop gains, PX4's own names, ranges and units (PX4-Autopilot
 ``src/modules/mc_rate_control/mc_rate_control_params.c``): ``MC_ROLLRATE_P/I/D/K``,
 ``MC_PITCHRATE_P/I/D/K``, ``MC_YAWRATE_P/I/D/K`` (normalized torque per rad/s, per rad, per
@@ -41,6 +47,7 @@ from types import MappingProxyType
 
 import numpy as np
 
+from bench.devices.vehicle.firmware import MODIFIED_PREFIX, Firmware
 from bench.errors import ParamError
 from bench.model.geometry import X_CONFIG_RAD, rotor_positions_body_m
 from bench.model.mass import mass_properties
@@ -59,8 +66,8 @@ class ParamDef:
     is_int: bool = False
 
 
-def param_table(spec: VehicleSpec) -> dict[str, ParamDef]:
-    """Every parameter with its default for ``spec`` in the X configuration without payload."""
+def param_table(spec: VehicleSpec, firmware: Firmware = "modified") -> dict[str, ParamDef]:
+    """Every parameter of ``firmware`` with its default for ``spec`` in the X configuration without payload."""
     x = X_CONFIG_RAD
     mp = mass_properties(spec, x)
     j = mp.inertia_body_kg_m2
@@ -107,6 +114,8 @@ def param_table(spec: VehicleSpec) -> dict[str, ParamDef]:
         }
     )
     t.update(_rate_gain_defs(spec))
+    if firmware == "stock":
+        return {k: v for k, v in t.items() if not k.startswith(MODIFIED_PREFIX)}
     return t
 
 
@@ -153,18 +162,22 @@ class ParamStore:
     :param spec: the vehicle whose geometry (d, l) the derived rule uses and whose defaults apply
     :param overrides: values replacing the defaults (e.g. from a .params file); unknown names or
         bad values raise :class:`bench.errors.ParamError`
+    :param firmware: whose parameter set (``stock`` has no ``MQ_*``, so no derived geometry either)
     """
 
-    def __init__(self, spec: VehicleSpec, overrides: Mapping[str, float] | None = None) -> None:
+    def __init__(
+        self, spec: VehicleSpec, overrides: Mapping[str, float] | None = None, *, firmware: Firmware = "modified"
+    ) -> None:
         self._spec = spec
-        self._defs = param_table(spec)
+        self.firmware: Firmware = firmware
+        self._defs = param_table(spec, firmware)
         self._values: dict[str, float] = {k: float(v.default) for k, v in self._defs.items()}
         self.view: Mapping[str, float] = MappingProxyType(self._values)
         #: incremented on every accepted change (the flight controller rebuilds its model on change)
         self.version = 0
         for name, value in (overrides or {}).items():
             if name not in self._defs:
-                raise ParamError(f"unknown parameter {name} (the simulated firmware has no such parameter)")
+                raise ParamError(f"unknown parameter {name} (the simulated {firmware} firmware has no such parameter)")
             reason = self._invalid(name, value)
             if reason:
                 raise ParamError(f"{name}: {reason}")

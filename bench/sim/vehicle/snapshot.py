@@ -49,7 +49,7 @@ class VehicleSnapshot:
     mass_kg: float  # true, vehicle + payload
     cog_body_m: Vec3  # true, from the body centre
     inertia_body_kg_m2: tuple[Vec3, Vec3, Vec3]  # true, about the CoG
-    controller: str  # "adaptive" | "conventional"
+    controller: str  # "adaptive" | "conventional" (the modified firmware) | "stock"
     f_des_ned_n: Vec3
     q_des_wxyz: Quat
     torque_des_body_n_m: Vec3

@@ -19,6 +19,15 @@ snapshot reports; the ``model`` is what the firmware was configured with (its pa
 defaults, the conventional controller's nominal airframe, the gravity it assumes). Both default
 to the paper's vehicle; a plant file (``bench sim --plant``) makes them differ.
 
+Firmware: ``modified`` (the default) is the PX4 with the ``MQ_*`` contract, whose controller takes
+the companion's model at once (``MQ_CTRL_MODE``); ``stock`` is PX4 as it ships: no ``MQ_*`` name,
+the allocation of ``CA_ROTORn_PX/PY`` (:func:`~bench.sim.vehicle.flight_controller.stock_model`), and
+a change of those made while armed held back until the vehicle disarms, as PX4's control allocator
+does (``src/modules/control_allocator/ControlAllocator.cpp``, ``ControlAllocator::Run``: ``if
+(_parameter_update_sub.updated() && !_armed)`` in PX4 v1.13-v1.15: the update stays unread while
+armed, so the first run after the disarm takes it). Rate gains and ``MPC_*`` limits apply at once in
+both, as PX4's controllers re-read them on every parameter update.
+
 Arms: :meth:`SimVehicle.command_arms` sets goals for the internal servo model (each arm moves at
 <= ``spec.servo.max_speed_rad_s``). An external servo simulation takes over with
 :meth:`SimVehicle.set_arm_source`: a callable returning the measured angles (rad, 4 values),
@@ -35,6 +44,7 @@ from typing import Literal
 
 import numpy as np
 
+from bench.devices.vehicle.firmware import FIRMWARES, Firmware
 from bench.errors import InvalidMorphology, ParamError
 from bench.model.control import Quat, Vec3, quat_from_euler, quat_to_euler, yaw_of
 from bench.model.geometry import X_CONFIG_RAD, rotor_positions_body_m
@@ -91,7 +101,9 @@ class SimVehicle:
         :class:`bench.errors.ParamError`)
     :param vehicle: ``morphing``, or ``fixed`` (a conventional quadrotor: arms stay at 45 deg)
     :param controller: ``adaptive`` / ``conventional``, or None to follow ``MQ_CTRL_MODE``
-        (when given, it sets that parameter)
+        (when given, it sets that parameter); the stock firmware has only its own (None or
+        ``conventional``)
+    :param firmware: ``modified`` (the ``MQ_*`` contract) or ``stock`` (PX4 as it ships)
     :param payload: carried (attached) from the start
     :param seed: seeds every random process
     :param noise: True for the default :class:`NoiseSpec`, False for none, or a NoiseSpec
@@ -108,6 +120,7 @@ class SimVehicle:
         params: Mapping[str, float] | None = None,
         vehicle: Literal["morphing", "fixed"] = "morphing",
         controller: Literal["adaptive", "conventional"] | None = None,
+        firmware: Firmware = "modified",
         payload: Payload | None = None,
         seed: int = 0,
         noise: bool | NoiseSpec = True,
@@ -116,13 +129,23 @@ class SimVehicle:
             raise ParamError(f"vehicle must be 'morphing' or 'fixed', got {vehicle!r}")
         if controller not in (None, "adaptive", "conventional"):
             raise ParamError(f"controller must be 'adaptive' or 'conventional', got {controller!r}")
+        if firmware not in FIRMWARES:
+            raise ParamError(f"firmware must be one of {', '.join(FIRMWARES)}, got {firmware!r}")
+        if firmware == "stock" and controller == "adaptive":
+            raise ParamError(
+                "the stock firmware has no adaptive controller (MQ_CTRL_MODE): it flies its CA_ROTOR* "
+                "allocation with the nominal mass; use firmware 'modified' for eq (15)-(21)"
+            )
         #: the physics (truth) and the firmware's nominal vehicle
         self.plant = plant if plant is not None else load_vehicle()
         self.model = model if model is not None else load_vehicle()
         self.kind = vehicle
         self._lock = threading.RLock()
-        self._params = ParamStore(self.model, params)
-        if controller is not None:
+        self.firmware: Firmware = firmware
+        self._params = ParamStore(self.model, params, firmware=firmware)
+        #: stock firmware: a CA_ROTOR* change made while armed, waiting for the disarm
+        self.allocation_pending = False
+        if controller is not None and firmware == "modified":
             self._params.set("MQ_CTRL_MODE", 1.0 if controller == "adaptive" else 0.0)
         self._noise = SensorNoise(
             NoiseSpec.of(noise), seed, dt_position_s=DT_S * POSITION_EVERY, dt_attitude_s=DT_S * ATTITUDE_EVERY
@@ -342,6 +365,12 @@ class SimVehicle:
 
     # --- params -----------------------------------------------------------------------------------
     @property
+    def allocation_rotors_m(self) -> tuple[tuple[float, float], ...]:
+        """The rotor positions (m, body FRD, from the CoG it assumes) the controller's allocation flies."""
+        with self._lock:
+            return self.fc.model.rotor_xy_m
+
+    @property
     def params(self) -> Mapping[str, float]:
         """Read-only live view of the parameters (change them with :meth:`set_param`)."""
         return self._params.view
@@ -422,6 +451,8 @@ class SimVehicle:
         self._land.update(body.in_contact, body.vel_cog_ned_m_s, dt)
         landed = self._land.landed
         target = self.commander.update(t_s, self._pos_est, yaw_of(self._q_est), landed, self._battery.remaining)
+        if self.allocation_pending and not self.commander.armed:
+            self._apply_model()  # stock PX4's allocator takes the held-back geometry once disarmed
         fly = target.kind == "fly"
         if fly and not self._flying:
             self.fc.reset(self._pos_est, self._vel_est, yaw_of(self._q_est))
@@ -467,6 +498,23 @@ class SimVehicle:
         # PX4's mc_rate_control on parameter_update: new gains at once, the integrators kept
         self.fc.gains = gains_from_params(self._params.view, self.rate_scale, self.fc.gains)
         self.fc.use_hte = int(self._params.view["MPC_USE_HTE"]) == 1
+        if self.firmware == "stock" and self.commander.armed:
+            # PX4's allocator reads its parameters only while disarmed (see the module docstring)
+            self.allocation_pending = self.allocation_pending or self._allocation_changed()
+            return
+        self._apply_model()
+
+    def _allocation_changed(self) -> bool:
+        """Whether the parameters give another allocation than the one flown."""
+        try:
+            model = control_model(self.model, self._params.view)
+        except ValueError:
+            return True  # refused when applied, with the warning
+        return model != self.fc.model
+
+    def _apply_model(self) -> None:
+        """Rebuild the controller's model from the parameters (a bad one keeps the previous)."""
+        self.allocation_pending = False
         try:
             model = control_model(self.model, self._params.view)
         except ValueError as exc:

@@ -305,7 +305,11 @@ def test_param_read_by_name_and_index_and_unknown_gets_no_reply(h):
     assert list(got) == ["CA_ROTOR0_PX"]
     assert not of_type(h.exchange(M.MAVLink_param_request_read_message(1, 1, b"NO_SUCH_PARAM", -1)), "PARAM_VALUE")
     assert not of_type(h.exchange(M.MAVLink_param_request_read_message(1, 1, b"", 9999)), "PARAM_VALUE")
-    assert not of_type(h.exchange(M.MAVLink_param_set_message(1, 1, b"NO_SUCH_PARAM", 1.0, 9)), "PARAM_VALUE")
+    replies = h.exchange(M.MAVLink_param_set_message(1, 1, b"NO_SUCH_PARAM", 1.0, 9))
+    assert not of_type(replies, "PARAM_VALUE")
+    # PX4 v1.14 mavlink_parameters.cpp: an unknown PARAM_SET is answered with this text, at INFO
+    texts = [(m.severity, m.text) for m in of_type(replies, "STATUSTEXT")]
+    assert texts == [(M.MAV_SEVERITY_INFO, "[pm] unknown param: NO_SUCH_PARAM")]
 
 
 def test_int32_params_travel_bytewise(h):
