@@ -25,6 +25,14 @@ def thrust_n(omega_rad_s: npt.ArrayLike, mu_n_per_rad2_s2: float) -> FloatArray:
     return out
 
 
+def thrust_from_output_n(output: npt.ArrayLike, ct_n: npt.ArrayLike) -> FloatArray:
+    """Rotor thrust from PX4's normalised motor output u (eq 2 with w proportional to u): f = CA_ROTORn_CT u^2,
+    u clamped to 0..1 (N)."""
+    u = np.clip(np.asarray(output, dtype=float), 0.0, 1.0)
+    out: FloatArray = np.asarray(ct_n, dtype=float) * np.square(u)  # eq (2)
+    return out
+
+
 def omega_rad_s(thrust_n_: npt.ArrayLike, mu_n_per_rad2_s2: float) -> FloatArray:
     """Rotor speed that gives a thrust (inverse of eq 2); negative thrust clips to 0."""
     out: FloatArray = np.sqrt(np.clip(np.asarray(thrust_n_, dtype=float), 0.0, None) / mu_n_per_rad2_s2)

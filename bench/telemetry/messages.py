@@ -26,6 +26,7 @@ from bench.telemetry.gen.mass_estimate_pb2 import MassEstimate
 from bench.telemetry.gen.mavlink_frame_pb2 import MavlinkFrame
 from bench.telemetry.gen.morphology_decision_pb2 import MorphologyDecision
 from bench.telemetry.gen.position_setpoint_pb2 import PositionSetpoint
+from bench.telemetry.gen.px4_message_pb2 import Px4Message
 from bench.telemetry.gen.rotor_state_pb2 import RotorState
 from bench.telemetry.gen.servo_command_pb2 import ServoCommand
 from bench.telemetry.gen.servo_status_pb2 import ServoEntry, ServoStatus
@@ -48,6 +49,7 @@ __all__ = [
     "MorphologyDecision",
     "PoseInFrame",
     "PositionSetpoint",
+    "Px4Message",
     "Quaternion",
     "RotorState",
     "SceneEntity",

@@ -25,7 +25,7 @@ import bench
 from bench.errors import RecorderClosed, RecordingError, UnknownTopic
 from bench.telemetry.mcap_writer import ChunkWriter
 from bench.telemetry.schemas import ENCODING, schema_data
-from bench.telemetry.topics import TOPICS
+from bench.telemetry.topics import catalogue_entry
 
 Metadata = dict[str, dict[str, str]]
 #: attachment name -> (media type, bytes)
@@ -123,7 +123,7 @@ class Recorder:
 
     def _channel_for(self, topic: str, msg: Message) -> tuple[type[Message], int]:
         """Register the channel of ``topic`` on its first write, after checking the catalogue."""
-        entry = TOPICS.get(topic)
+        entry = catalogue_entry(topic)
         if entry is None:
             raise UnknownTopic(f"topic {topic!r} is not in the catalogue (bench/telemetry/topics.py)")
         if type(msg) is not entry.message_type:

@@ -17,12 +17,12 @@ from google.protobuf.message_factory import GetMessageClass
 from mcap.records import Schema
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from bench.telemetry.topics import TOPICS
+from bench.telemetry.topics import FAMILIES, TOPICS
 
 #: encoding strings of a protobuf channel and its schema (MCAP well-known values)
 ENCODING = "protobuf"
 
-_KNOWN: dict[str, type[Message]] = {t.message_type.DESCRIPTOR.full_name: t.message_type for t in TOPICS.values()}
+_KNOWN: dict[str, type[Message]] = {t.message_type.DESCRIPTOR.full_name: t.message_type for t in (*TOPICS.values(), *FAMILIES.values())}
 
 
 #: message class -> its schema_data (classes, not names: a class built from an old schema shares the name)

@@ -2,7 +2,10 @@
 
 The recorder refuses topics that are not here, and messages of the wrong type. A nominal
 rate of 0 means the topic is event-driven (written when something happens).
-``docs/topics.md`` is generated from this table (``python -m bench.telemetry.topics_doc``).
+Topics under :data:`PX4_PREFIX` form one family (:data:`FAMILIES`): ``bench import`` keeps each
+uORB topic of a PX4 ULog that has no bench counterpart as ``/px4/<topic>`` (``/px4/<topic>/<i>``
+for instance i > 0), all carrying ``bench.Px4Message``. :func:`catalogue_entry` looks a topic up in
+both. ``docs/topics.md`` is generated from this table (``python -m bench.telemetry.topics_doc``).
 """
 
 from __future__ import annotations
@@ -162,3 +165,28 @@ TOPICS: dict[str, Topic] = {
         "Events and text (foxglove.Log: level, message, name of the part that wrote it).",
     ),
 }
+
+#: the prefix of the PX4 family: ``/px4/<uorb_topic>`` (``/px4/<uorb_topic>/<multi_id>`` for id > 0)
+PX4_PREFIX = "/px4/"
+
+#: topic families: every topic that starts with the key carries the entry's message type
+FAMILIES: dict[str, Topic] = {
+    PX4_PREFIX: Topic(
+        m.Px4Message,
+        0.0,
+        "bench import (a PX4 ULog)",
+        "A uORB topic of a PX4 log that the bench has no topic for, under its PX4 name: every field "
+        "as pyulog flattens it, in PX4's units (docs/ulog.md).",
+    ),
+}
+
+
+def catalogue_entry(topic: str) -> Topic | None:
+    """The catalogue entry of ``topic``: its own, or its family's (None if neither)."""
+    entry = TOPICS.get(topic)
+    if entry is not None:
+        return entry
+    for prefix, family in FAMILIES.items():
+        if topic.startswith(prefix) and len(topic) > len(prefix):
+            return family
+    return None

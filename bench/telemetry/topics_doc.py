@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 from google.protobuf.descriptor import Descriptor, FieldDescriptor
 
 from bench.telemetry.messages import Quaternion, Vector3
-from bench.telemetry.topics import TOPICS
+from bench.telemetry.topics import FAMILIES, TOPICS
 
 if TYPE_CHECKING:  # the C (upb) descriptors protobuf hands out at run time, as types-protobuf names them
     from google._upb import _message as upb
@@ -78,9 +78,14 @@ def render() -> str:
             f"| `{name}` | `{topic.message_type.DESCRIPTOR.full_name}` | {rate} | "
             f"{topic.producer} | {topic.description} |"
         )
+    for prefix, topic in FAMILIES.items():
+        out.append(
+            f"| `{prefix}<topic>` | `{topic.message_type.DESCRIPTOR.full_name}` | as logged | "
+            f"{topic.producer} | {topic.description} |"
+        )
     out += ["", "## Messages", ""]
     seen: set[str] = set()
-    for topic in TOPICS.values():
+    for topic in (*TOPICS.values(), *FAMILIES.values()):
         desc = topic.message_type.DESCRIPTOR
         if desc.full_name in seen or desc.full_name.startswith("foxglove."):
             continue

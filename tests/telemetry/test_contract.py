@@ -9,10 +9,10 @@ import pytest
 from google.protobuf.descriptor import Descriptor, FieldDescriptor
 
 from bench.telemetry import build_protos, topics_doc
-from bench.telemetry.topics import TOPICS
+from bench.telemetry.topics import FAMILIES, TOPICS
 
 OUR_TYPES = sorted(
-    {t.message_type for t in TOPICS.values() if t.message_type.DESCRIPTOR.full_name.startswith("bench.")},
+    {t.message_type for t in (*TOPICS.values(), *FAMILIES.values()) if t.message_type.DESCRIPTOR.full_name.startswith("bench.")},
     key=lambda c: c.DESCRIPTOR.full_name,
 )
 
@@ -22,7 +22,8 @@ UNIT = re.compile(
 )
 #: (VehicleCommand.args carries each command's own arguments; their units are listed per command in
 #: vehicle_command.proto)
-DIMENSIONLESS = {"efficiency_rel", "actuator_output", "x", "y", "z", "w", "args"}
+#: (Px4Message.fields: a map whose values are in each PX4 field's own unit, listed in docs/ulog.md)
+DIMENSIONLESS = {"efficiency_rel", "actuator_output", "x", "y", "z", "w", "args", "value"}
 
 
 def _float_fields(desc: Descriptor) -> list[FieldDescriptor]:

@@ -11,10 +11,12 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from bench.model.rotor import thrust_from_output_n
+
 
 def thrust_from_outputs(outputs: Sequence[float], ct_n: Sequence[float]) -> tuple[float, float, float, float]:
     """Rotor thrust from PX4's normalised motor outputs u_i: f_i = CA_ROTORn_CT u_i^2 (N, u clamped to 0..1)."""
-    f = [ct * min(max(u, 0.0), 1.0) ** 2 for u, ct in zip(outputs[:4], ct_n[:4], strict=True)]
+    f = [float(v) for v in thrust_from_output_n(outputs[:4], ct_n[:4])]
     return (f[0], f[1], f[2], f[3])
 
 
