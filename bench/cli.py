@@ -51,6 +51,7 @@ COMMAND_MODULES = (
     "bench.commands.model_cmds",  # demo, morphology
     "bench.commands.telemetry_cmds",  # info, recover
     "bench.commands.replay_cmds",  # replay
+    "bench.commands.ulog_cmds",  # import, estimate
     "bench.commands.sim_cmds",  # sim
     "bench.commands.trial_cmds",  # trial
     "bench.commands.sweep_cmds",  # sweep, mismatch

@@ -6,12 +6,14 @@ other ``bench`` command would otherwise pay at start-up.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+from bench.commands.ulog_cmds import PARTIAL_HELP, as_recording
 from bench.dashboards.layout import DASHBOARDS
 from bench.errors import UserError
 
@@ -25,7 +27,9 @@ def register(app: typer.Typer) -> None:
 
 
 def replay(
-    recordings: Annotated[list[Path], typer.Argument(help="One .mcap recording, or two to compare.")],
+    recordings: Annotated[
+        list[Path], typer.Argument(help="One .mcap recording (or PX4 .ulg, imported first), or two to compare.")
+    ],
     save: Annotated[
         Path | None, typer.Option("--save", help="Only write this .rrd file (headless: no viewer).")
     ] = None,
@@ -44,6 +48,7 @@ def replay(
             help="Event at sample time 0 of every run: start (default), takeoff, grab, drop, abort, mode:OFFBOARD ...",
         ),
     ] = None,
+    partial: Annotated[bool, typer.Option("--partial", help=PARTIAL_HELP)] = False,
 ) -> None:
     """Replay recordings in Rerun: the vehicle in 3-D and the series that matter, or a stand sweep;
     two recordings side by side on one timeline."""
@@ -52,7 +57,14 @@ def replay(
     from bench.dashboards.convert import build_replay, save_rrd, serve_web, show_native
 
     started = time.perf_counter()
-    result = build_replay(recordings, dashboard=blueprint, align=align)
+    with contextlib.ExitStack() as stack:
+        paths = []
+        for recording in recordings:
+            path, report = stack.enter_context(as_recording(recording, partial))
+            paths.append(path)
+            for note in report.notes if report is not None else ():
+                typer.echo(f"note: {recording}: {note}", err=True)
+        result = build_replay(paths, dashboard=blueprint, align=align)
     for note in result.notes:
         typer.echo(f"note: {note}", err=True)
     rows = sum(item.rows for item in result.conversion.columns())

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import json
 from pathlib import Path
@@ -11,6 +12,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from bench.commands.ulog_cmds import PARTIAL_HELP, as_recording
 from bench.errors import CorruptRecording, TruncatedRecording
 from bench.telemetry.reader import RecordingSummary, open_recording
 from bench.telemetry.recover import recover
@@ -25,17 +27,27 @@ def register(app: typer.Typer) -> None:
 
 
 def info(
-    recording: Annotated[Path, typer.Argument(help="An .mcap recording.")],
+    recording: Annotated[Path, typer.Argument(help="An .mcap recording, or a PX4 .ulg (imported first).")],
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
     verify: Annotated[
         bool, typer.Option("--verify/--no-verify", help="Check every chunk's CRC (reads the whole file).")
     ] = True,
+    partial: Annotated[bool, typer.Option("--partial", help=PARTIAL_HELP)] = False,
 ) -> None:
     """Show a recording's topics, message types, counts, rates, duration and metadata.
 
     Every chunk's CRC is checked first (``--no-verify`` skips it, and says so): a damaged chunk
-    is an error naming where it is (exit status 2), with the fix, `bench recover`.
+    is an error naming where it is (exit status 2), with the fix, `bench recover`. A ``.ulg`` is
+    imported into a temporary MCAP first (``bench import``) and that is summarised.
     """
+    with as_recording(recording, partial) as (path, report):
+        if report is not None:
+            for note in report.notes:
+                typer.echo(f"note: {note}", err=True)
+        _info(path, as_json, verify, str(recording))
+
+
+def _info(recording: Path, as_json: bool, verify: bool, shown: str) -> None:
     rec = open_recording(recording)
     summary = rec.summary()
     if rec.truncated:
@@ -54,6 +66,7 @@ def info(
                 + (f"; {report.stopped}" if report.stopped else "")
                 + f"): run `bench recover {recording} -o FIXED.mcap`"
             )
+    summary = dataclasses.replace(summary, path=shown)
     if as_json:
         doc = summary_as_json(summary)
         doc["verified"] = verify
