@@ -160,7 +160,7 @@ def estimate_recording(path: Path, spec: VehicleSpec | None = None, *, shown: Pa
     if hte_topic is None:
         notes.append("no hover_thrust_estimate in the recording: no PX4 mass to compare")
     elif final is not None:
-        hte = _hte(hte_topic.log_time_ns, hte_topic.messages, t0, final.time_s, rec.metadata(), spec, notes)
+        hte = _hte(hte_topic.log_time_ns, hte_topic.messages, t0, final.time_s, rec.metadata, spec, notes)
     window_s = float(getattr(companion.estimator.gates, "window_s", math.nan))
     return OfflineEstimate(
         path, final, history, fed, airborne, companion.estimator.accepted, window_s, arms_from, hte, notes
