@@ -412,6 +412,14 @@ CORPUS: list[Case] = [
     C("showcase --out {bad}/afile", "not a folder"),
     # replay
     C("replay {bad}/missing.mcap --save x.rrd", "missing.mcap", absent=("x.rrd",)),
+    # import, estimate (PX4 ULogs; tests/telemetry/test_ulog.py has the damaged and cut logs)
+    C("import {bad}/random.bin -o x.mcap", "random.bin", "not a PX4 ULog", absent=("x.mcap",)),
+    C("import {bad}/missing.ulg -o x.mcap", "missing.ulg", "cannot read", absent=("x.mcap",)),
+    C("import {bad}/adir -o x.mcap", "adir", "cannot read", absent=("x.mcap",)),
+    C("import {bad}/empty.mcap -o x.mcap", "empty", absent=("x.mcap",)),
+    C("estimate {bad}/random.mcap", "not an MCAP"),
+    C("estimate {bad}/missing.ulg", "missing.ulg", "cannot read"),
+    C("estimate {bad}/empty.mcap", "empty"),
     C("replay {bad}/random.mcap --save x.rrd", "not an MCAP", absent=("x.rrd",)),
     C("replay {bad}/empty.mcap --save x.rrd", "empty.mcap", absent=("x.rrd",)),
     C("replay {rec}/hover.mcap {rec}/hover.mcap {rec}/hover.mcap --save x.rrd", "not 3", absent=("x.rrd",)),

@@ -133,7 +133,11 @@ def estimate_cmd(
             f"J diag ({j[0, 0]:.4f}, {j[1, 1]:.4f}, {j[2, 2]:.4f}) kg m^2"
             + ("" if est.usable else f" [not usable: {est.note}]")
         )
-        typer.echo(f"{len(result.history)} usable windows, ending at " + ", ".join(f"{w.time_s:.1f}" for w in result.history) + " s")
+        typer.echo(
+            f"{len(result.history)} usable windows, ending at "
+            + ", ".join(f"{w.time_s:.1f}" for w in result.history)
+            + " s"
+        )
     if result.hte is not None:
         h = result.hte
         typer.echo(

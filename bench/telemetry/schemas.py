@@ -22,7 +22,9 @@ from bench.telemetry.topics import FAMILIES, TOPICS
 #: encoding strings of a protobuf channel and its schema (MCAP well-known values)
 ENCODING = "protobuf"
 
-_KNOWN: dict[str, type[Message]] = {t.message_type.DESCRIPTOR.full_name: t.message_type for t in (*TOPICS.values(), *FAMILIES.values())}
+_KNOWN: dict[str, type[Message]] = {
+    t.message_type.DESCRIPTOR.full_name: t.message_type for t in (*TOPICS.values(), *FAMILIES.values())
+}
 
 
 #: message class -> its schema_data (classes, not names: a class built from an old schema shares the name)

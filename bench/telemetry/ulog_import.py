@@ -360,7 +360,7 @@ class _Converter:
             return None
         self.used.add((name, 0))
         idx = _held(t_us, data["timestamp"])
-        values = np.column_stack(cols)[np.maximum(idx, 0)]
+        values: FloatArray = np.column_stack(cols)[np.maximum(idx, 0)]
         values[idx < 0] = math.nan
         return values
 

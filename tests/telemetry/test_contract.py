@@ -12,7 +12,11 @@ from bench.telemetry import build_protos, topics_doc
 from bench.telemetry.topics import FAMILIES, TOPICS
 
 OUR_TYPES = sorted(
-    {t.message_type for t in (*TOPICS.values(), *FAMILIES.values()) if t.message_type.DESCRIPTOR.full_name.startswith("bench.")},
+    {
+        t.message_type
+        for t in (*TOPICS.values(), *FAMILIES.values())
+        if t.message_type.DESCRIPTOR.full_name.startswith("bench.")
+    },
     key=lambda c: c.DESCRIPTOR.full_name,
 )
 

@@ -46,7 +46,9 @@ def hover(tmp_path_factory: pytest.TempPathFactory) -> dict[str, object]:
     )
     flown = fly_lockstep(spec, record=folder / "hover.mcap")
     ct = float(flown.vehicle.params["CA_ROTOR0_CT"])
-    counts = {style: hover_ulog(folder / "hover.mcap", folder / f"{style}.ulg", ct, style=style) for style in ("new", "old")}
+    counts = {
+        style: hover_ulog(folder / "hover.mcap", folder / f"{style}.ulg", ct, style=style) for style in ("new", "old")
+    }
     return {"folder": folder, "true_mass_kg": flown.vehicle.state.mass_kg, "counts": counts}
 
 
@@ -54,7 +56,7 @@ def hover(tmp_path_factory: pytest.TempPathFactory) -> dict[str, object]:
 def test_shared_real_log_maps_every_topic_with_the_logs_own_counts_and_units(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    status, out, err = _run(capsys, "import", str(SHARED), "-o", str(tmp_path / "real.mcap"))
+    status, _, err = _run(capsys, "import", str(SHARED), "-o", str(tmp_path / "real.mcap"))
     assert status == 0, err
     raw = ULog(str(SHARED))
     rec = open_recording(tmp_path / "real.mcap")
@@ -64,8 +66,12 @@ def test_shared_real_log_maps_every_topic_with_the_logs_own_counts_and_units(
     assert counts["/vehicle/rotors"] == n["actuator_outputs"]
     assert counts["/vehicle/mode"] == n["vehicle_status"] + n["vehicle_land_detected"]
     kept = {d.name + (f"/{d.multi_id}" if d.multi_id else "") for d in raw.data_list} - {
-        "vehicle_attitude", "vehicle_local_position", "vehicle_angular_velocity", "vehicle_status",
-        "vehicle_land_detected", "actuator_outputs",
+        "vehicle_attitude",
+        "vehicle_local_position",
+        "vehicle_angular_velocity",
+        "vehicle_status",
+        "vehicle_land_detected",
+        "actuator_outputs",
     }
     for name in kept:
         d = next(x for x in raw.data_list if x.name + (f"/{x.multi_id}" if x.multi_id else "") == name)
@@ -145,9 +151,7 @@ def test_estimate_on_an_imported_hover_finds_the_true_mass(
 
 
 @pytest.mark.parametrize("command", ["import", "info", "replay", "estimate"])
-def test_bad_ulogs_are_one_line_and_exit_2(
-    command: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
+def test_bad_ulogs_are_one_line_and_exit_2(command: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     rng = np.random.default_rng(1)
     bad = {
         "random.ulg": rng.bytes(4000),

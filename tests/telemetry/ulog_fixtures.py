@@ -76,7 +76,10 @@ def hover_ulog(recording: Path, out: Path, ct_n: float, *, style: str = "new") -
     vel = np.array([[m.vel_ned_m_s.x, m.vel_ned_m_s.y, m.vel_ned_m_s.z] for m in s])  # type: ignore[attr-defined]
     topics["vehicle_local_position"] = (
         [("float", n, 0) for n in ("x", "y", "z", "vx", "vy", "vz")],
-        {"timestamp": t_state, **{n: c for n, c in zip(("x", "y", "z", "vx", "vy", "vz"), [*pos.T, *vel.T], strict=True)}},
+        {
+            "timestamp": t_state,
+            **{n: c for n, c in zip(("x", "y", "z", "vx", "vy", "vz"), [*pos.T, *vel.T], strict=True)},
+        },
     )
     if style == "new":
         rates = np.array([[m.rates_body_rad_s.x, m.rates_body_rad_s.y, m.rates_body_rad_s.z] for m in s])  # type: ignore[attr-defined]
@@ -129,14 +132,28 @@ def hover_ulog(recording: Path, out: Path, ct_n: float, *, style: str = "new") -
                 out_t.append(t_ctl[k])
                 out_h.append(h)
         topics["hover_thrust_estimate"] = (
-            [("uint64_t", "timestamp_sample", 0), ("float", "hover_thrust", 0), ("float", "hover_thrust_var", 0), ("bool", "valid", 0)],
-            {"timestamp": np.array(out_t), "hover_thrust": np.array(out_h), "hover_thrust_var": np.full(len(out_t), 1e-6), "valid": np.ones(len(out_t))},
+            [
+                ("uint64_t", "timestamp_sample", 0),
+                ("float", "hover_thrust", 0),
+                ("float", "hover_thrust_var", 0),
+                ("bool", "valid", 0),
+            ],
+            {
+                "timestamp": np.array(out_t),
+                "hover_thrust": np.array(out_h),
+                "hover_thrust_var": np.full(len(out_t), 1e-6),
+                "valid": np.ones(len(out_t)),
+            },
         )
     params: dict[str, float | int] = {f"CA_ROTOR{i}_CT": float(ct_n) for i in range(4)}
     params |= {"CA_ROTOR_COUNT": 4, "THR_MDL_FAC": 1.0, "MPC_USE_HTE": 1}
     if style == "old":
         params |= {"PWM_MAIN_MIN": 1000, "PWM_MAIN_MAX": 2000}
-    ulog = build_ulog(topics, params, {"sys_name": "PX4", "ver_hw": "BENCH_SIM", "ver_sw_release": 0x010E0000},
-                      [(6, 1_000_000, "[logger] bench simulated flight")])
+    ulog = build_ulog(
+        topics,
+        params,
+        {"sys_name": "PX4", "ver_hw": "BENCH_SIM", "ver_sw_release": 0x010E0000},
+        [(6, 1_000_000, "[logger] bench simulated flight")],
+    )
     ulog.write_ulog(str(out))
     return {name: len(cols["timestamp"]) for name, (_f, cols) in topics.items()}
