@@ -98,6 +98,9 @@ class CommandHandler:
             M.MAV_CMD_NAV_LAND: self._land,
             M.MAV_CMD_DO_SET_MODE: self._set_mode,
             M.MAV_CMD_DO_GRIPPER: self._gripper,
+            M.MAV_CMD_MISSION_START: self._mission_start,
+            M.MAV_CMD_DO_SET_MISSION_CURRENT: self._set_mission_current,
+            M.MAV_CMD_NAV_RETURN_TO_LAUNCH: self._return_to_launch,
         }
 
     def handle(self, cmd: Command, schedule: StreamSchedule, state: Any) -> CommandOutcome:
@@ -168,3 +171,19 @@ class CommandHandler:
         if action not in (M.GRIPPER_ACTION_RELEASE, M.GRIPPER_ACTION_GRAB):
             return CommandOutcome(DENIED, f"gripper: action must be 0 (release) or 1 (grab), got {cmd.p(2):g}")
         return _from_vehicle(self.vehicle.gripper(action == M.GRIPPER_ACTION_GRAB))
+
+    # --- missions ---------------------------------------------------------------------------
+    def _mission_start(self, cmd: Command, _schedule: StreamSchedule, state: Any) -> CommandOutcome:
+        # PX4's Commander (VEHICLE_CMD_MISSION_START): p1 the first item (-1 / NaN: the current one),
+        # AUTO.MISSION, then arm; DENIED without a valid mission
+        first = _as_int(cmd.p(1)) if math.isfinite(cmd.p(1)) else None
+        return _from_vehicle(self.vehicle.mission_start(first if first is not None and first >= 0 else None))
+
+    def _set_mission_current(self, cmd: Command, _schedule: StreamSchedule, state: Any) -> CommandOutcome:
+        seq = _as_int(cmd.p(1))
+        if seq is None or not self.vehicle.set_mission_current(seq):
+            return CommandOutcome(DENIED, f"set mission current: item {cmd.p(1):g} is not in the mission")
+        return CommandOutcome(ACCEPTED)
+
+    def _return_to_launch(self, cmd: Command, _schedule: StreamSchedule, state: Any) -> CommandOutcome:
+        return _from_vehicle(self.vehicle.return_to_launch())

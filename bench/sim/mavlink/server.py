@@ -30,6 +30,7 @@ from bench.devices.vehicle.mavlink_dialect import mavlink as M
 from bench.devices.vehicle.params_file import ParamEntry
 from bench.sim.mavlink.commands import Command, CommandHandler, CommandOutcome
 from bench.sim.mavlink.endpoint import UdpEndpoint
+from bench.sim.mavlink.mission import MissionProtocol
 from bench.sim.mavlink.param_table import ParamTable
 from bench.sim.mavlink.telemetry import StreamSchedule, TelemetryPacker
 from bench.telemetry.messages import MavlinkFrame
@@ -62,6 +63,14 @@ RECORDED_TYPES = frozenset(
         "PARAM_VALUE",
         "STATUSTEXT",
         "AUTOPILOT_VERSION",
+        # the mission protocol (not MISSION_CURRENT / MISSION_ITEM_REACHED, which stream)
+        "MISSION_COUNT",
+        "MISSION_REQUEST_INT",
+        "MISSION_REQUEST_LIST",
+        "MISSION_ITEM_INT",
+        "MISSION_ACK",
+        "MISSION_CLEAR_ALL",
+        "MISSION_SET_CURRENT",
     }
 )
 
@@ -138,6 +147,15 @@ class MavlinkServer:
             "PING": self._on_ping,
             "TIMESYNC": self._on_timesync,
         }
+        self.mission = MissionProtocol(
+            vehicle,
+            self.packer,
+            send=self._send,
+            broadcast=self.broadcast,
+            statustext=self.statustext,
+            clock=wall_clock,
+        )
+        self._dispatch.update(self.mission.handlers)
 
     @property
     def endpoints(self) -> list[UdpEndpoint]:
@@ -187,6 +205,7 @@ class MavlinkServer:
             self.packer.integrate(state)
             self.packer.prearm_ok = self._prearm_ok(state)
             self._flush_events()
+        self.mission.service(now_sim)
         for link in self._links:
             if link.endpoint.peer is None:
                 continue

@@ -77,6 +77,7 @@ CAPABILITIES = (
     | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
     | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     | M.MAV_PROTOCOL_CAPABILITY_GRIPPER
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT  # the mission protocol, bench.sim.mavlink.mission
 )
 #: PX4 v1.15.0, FIRMWARE_VERSION_TYPE_OFFICIAL (255) in the low byte
 FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255
@@ -163,6 +164,12 @@ class TelemetryPacker:
         lat = self.home_lat_deg + math.degrees(north / EARTH_RADIUS_M)
         lon = self.home_lon_deg + math.degrees(east / (EARTH_RADIUS_M * math.cos(math.radians(self.home_lat_deg))))
         return lat, lon, self.home_alt_m - down
+
+    def ned_of(self, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> tuple[float, float, float]:
+        """The NED position (m) of (lat, lon, AMSL altitude): the inverse of :meth:`lat_lon_alt`."""
+        north = math.radians(lat_deg - self.home_lat_deg) * EARTH_RADIUS_M
+        east = math.radians(lon_deg - self.home_lon_deg) * EARTH_RADIUS_M * math.cos(math.radians(self.home_lat_deg))
+        return north, east, self.home_alt_m - alt_amsl_m
 
     # --- messages -----------------------------------------------------------------------
     def heartbeat(self, state: Any) -> M.MAVLink_message:

@@ -1,8 +1,10 @@
 """PX4-like commander of the simulated autopilot: arming, flight modes, failsafes.
 
 Modes (PX4 custom_mode): POSCTL (3, holds position: the sim has no sticks), OFFBOARD (6), and
-AUTO (4) with the sub-modes TAKEOFF (2), LOITER (3, MAVSDK "Hold") and LAND (6). Other modes
-answer UNSUPPORTED.
+AUTO (4) with the sub-modes TAKEOFF (2), LOITER (3, MAVSDK "Hold"), MISSION (4: the uploaded plan,
+:mod:`bench.sim.vehicle.mission`), RTL (5: climb to RTL_RETURN_ALT, fly home, descend to
+RTL_DESCEND_ALT, land) and LAND (6). Other modes answer UNSUPPORTED. AUTO.LOITER during a mission
+pauses it; AUTO.MISSION again resumes at the current item.
 
 Failsafes, checked at the commander's 100 Hz update while armed and in the air:
 
@@ -21,11 +23,12 @@ from __future__ import annotations
 import enum
 import math
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
 from bench.model.control import Vec3
+from bench.sim.vehicle.mission import MissionRunner, PlanItem, Step, rtl_plan
 
 NAN = float("nan")
 
@@ -126,6 +129,12 @@ class Commander:
         self._yaw = 0.0
         self._landed = True
         self._battery = 1.0
+        #: the uploaded mission and its progress; the RTL in progress (AUTO.RTL)
+        self.mission = MissionRunner()
+        self._rtl: MissionRunner | None = None
+        self._auto_landing = False
+        #: how a mission's DO_GRIPPER reaches the gripper (the vehicle sets it)
+        self.on_gripper: Callable[[bool], Reply] | None = None
 
     # --- events ---------------------------------------------------------------------------------
     def emit(self, severity: int, text: str) -> None:
@@ -153,7 +162,7 @@ class Commander:
             return LANDED_ON_GROUND
         if self.main_mode == MAIN_AUTO and self.sub_mode == SUB_TAKEOFF:
             return LANDED_TAKEOFF
-        if self.main_mode == MAIN_AUTO and self.sub_mode == SUB_LAND:
+        if self.main_mode == MAIN_AUTO and (self.sub_mode == SUB_LAND or self._auto_landing):
             return LANDED_LANDING
         return LANDED_IN_AIR
 
@@ -246,6 +255,10 @@ class Commander:
             self._set_mode(main, SUB_LOITER if main == MAIN_AUTO else 0)
             self._hold_here()
             return CommandResult.ACCEPTED, ""
+        if main == MAIN_AUTO and sub == SUB_MISSION:
+            return self._enter_mission()
+        if main == MAIN_AUTO and sub == SUB_RTL:
+            return self.return_to_launch()
         if main == MAIN_OFFBOARD:
             if not self.offboard_fresh():
                 return self._deny("Offboard denied: no recent setpoint")
@@ -253,6 +266,108 @@ class Commander:
             self._retarget()
             return CommandResult.ACCEPTED, ""
         return CommandResult.UNSUPPORTED, f"Mode {mode_name(main, sub)} not supported by the simulator"
+
+    # --- missions (PX4's navigator: src/modules/navigator/mission.cpp) ---------------------------------
+    def upload_mission(self, plan: Sequence[PlanItem], current: int = 0) -> None:
+        """A new mission (PX4 takes it at once; in AUTO.MISSION the vehicle flies it from ``current``)."""
+        self.mission.load(plan, current)
+        if self.main_mode == MAIN_AUTO and self.sub_mode == SUB_MISSION and self.flying and not plan:
+            self._hold_here()
+
+    def set_mission_current(self, seq: int) -> bool:
+        """MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT: False if ``seq`` is not in the mission."""
+        return self.mission.set_current(seq)
+
+    def mission_start(self, first: int | None = None) -> Reply:
+        """MAV_CMD_MISSION_START: AUTO.MISSION from ``first`` (None: the current item), and arm
+        (PX4's Commander, ``VEHICLE_CMD_MISSION_START``: mode transition, then ``arm(MISSION_START)``)."""
+        if not self.mission.plan:
+            return self._deny("Mission start denied: no valid mission")
+        if first is not None and not self.mission.set_current(first):
+            return self._deny(f"Mission start denied: item {first} is not in the mission")
+        reply = self._enter_mission()
+        if reply[0] != CommandResult.ACCEPTED:
+            return reply
+        return self.arm()
+
+    def _enter_mission(self) -> Reply:
+        if not self.mission.plan:
+            return self._deny("Mode AUTO.MISSION denied: no valid mission")
+        if self.mission.finished:
+            self.mission.reset(0)  # PX4 starts a finished mission over
+        elif self.mission.started:
+            self.mission.resume()
+        self._set_mode(MAIN_AUTO, SUB_MISSION)
+        if self.flying:
+            self._target = Target("fly", self._pos, yaw_rad=self._yaw)  # until the next update
+        return CommandResult.ACCEPTED, ""
+
+    def return_to_launch(self) -> Reply:
+        """AUTO.RTL (MAV_CMD_NAV_RETURN_TO_LAUNCH): climb, fly home, descend, land (:func:`rtl_plan`)."""
+        if self.crashed:
+            return self._deny("RTL denied: vehicle crashed")
+        if not self.armed or not self.flying or self._landed:
+            return self._deny("RTL denied: not flying")
+        self._rtl = MissionRunner(rtl_plan(self._pos, self.home_ned_m, *self._rtl_alts()))
+        self._set_mode(MAIN_AUTO, SUB_RTL)
+        return CommandResult.ACCEPTED, ""
+
+    def mission_active(self) -> bool:
+        return self.main_mode == MAIN_AUTO and self.sub_mode == SUB_MISSION
+
+    def mission_paused(self) -> bool:
+        m = self.mission
+        return self.main_mode == MAIN_AUTO and self.sub_mode == SUB_LOITER and m.started and not m.finished
+
+    def _rtl_alts(self) -> tuple[float, float]:
+        return float(self._p.get("RTL_RETURN_ALT", 3.0)), float(self._p.get("RTL_DESCEND_ALT", 2.0))
+
+    def _run_auto(self, t_s: float) -> None:
+        """AUTO.MISSION / AUTO.RTL: one step of the plan (DO items all at once, as the navigator's cycle)."""
+        rtl = self.sub_mode == SUB_RTL
+        runner = self._rtl if rtl else self.mission
+        if runner is None:
+            return
+        was_finished = runner.finished
+        step = self._plan_step(runner, t_s)
+        while step.action == "gripper":
+            if self.on_gripper is not None:
+                result, text = self.on_gripper(step.grab)
+                if result != CommandResult.ACCEPTED:
+                    self.emit(SEV_WARNING, f"Mission: gripper failed ({text or result.name}), continuing")
+            step = self._plan_step(runner, t_s)
+        self._auto_landing = step.action == "land"
+        if step.action in ("fly", "land"):
+            if not self.flying:
+                if self._landed and step.action == "land":
+                    return
+                self._start_flying()
+            if step.action == "fly":
+                self._target = Target("fly", step.pos_ned_m, yaw_rad=self._yaw_hold(), climb_max_m_s=step.climb_max_m_s)
+            else:
+                x, y, _ = step.pos_ned_m
+                self._target = Target(
+                    "fly", (x, y, NAN), (0.0, 0.0, self._p["MPC_LAND_SPEED"]), yaw_rad=self._yaw_hold()
+                )
+        elif step.action == "done" and not was_finished and not rtl:
+            # the end without a landing: hold at the last item, still in AUTO.MISSION (mission.cpp)
+            self.emit(SEV_INFO, "Mission finished" if self._landed else "Mission finished, loitering")
+
+    def _plan_step(self, runner: MissionRunner, t_s: float) -> Step:
+        return runner.step(
+            t_s,
+            self._pos,
+            self._landed,
+            home_ned_m=self.home_ned_m,
+            takeoff_alt_m=self._p["MIS_TAKEOFF_ALT"],
+            tko_speed_m_s=self._p["MPC_TKO_SPEED"],
+            rtl_alt_m=self._rtl_alts(),
+        )
+
+    def _yaw_hold(self) -> float:
+        """The heading an auto target keeps: the one it already has, else the vehicle's."""
+        yaw = self._target.yaw_rad
+        return yaw if not math.isnan(yaw) else self._yaw
 
     def offboard_setpoint(self, sp: OffboardSetpoint) -> None:
         """Store a validated offboard setpoint (the vehicle checks it)."""
@@ -290,6 +405,10 @@ class Commander:
             return self._target
         if not landed:
             self._airborne_seen = True
+        if self.main_mode == MAIN_AUTO and self.sub_mode in (SUB_MISSION, SUB_RTL):
+            self._run_auto(t_s)
+        else:
+            self._auto_landing = False
         if self.flying:
             self._check_failsafes(t_s, battery_remaining, landed)
             taking_off = self.main_mode == MAIN_AUTO and self.sub_mode == SUB_TAKEOFF and not landed

@@ -89,6 +89,10 @@ def param_table(spec: VehicleSpec) -> dict[str, ParamDef]:
     t.update(
         {
             "MIS_TAKEOFF_ALT": ParamDef(2.5, 0.5, 100.0),  # m above home
+            # AUTO.RTL (src/modules/navigator/rtl_params.c): PX4's defaults are 60 m and 30 m, for fields;
+            # the bench flies in a lab (10 m geofence), so its airframe returns at 3 m and descends to 2 m
+            "RTL_RETURN_ALT": ParamDef(3.0, 0.0, 150.0),  # m above home: climb to this, then fly home
+            "RTL_DESCEND_ALT": ParamDef(2.0, 0.0, 100.0),  # m above home: descend to this over home, then land
             "MPC_TKO_SPEED": ParamDef(1.5, 0.1, 5.0),  # m/s climb in AUTO.TAKEOFF
             "MPC_USE_HTE": ParamDef(1, 0, 1, is_int=True),  # hover-thrust estimator (PX4's default: on)
             "MPC_XY_VEL_MAX": ParamDef(12.0, 0.1, 20.0),  # m/s

@@ -61,6 +61,7 @@ from bench.sim.vehicle.flight_controller import (
 )
 from bench.sim.vehicle.gain_sets import airframe_rate_scale
 from bench.sim.vehicle.land_detector import LandDetector
+from bench.sim.vehicle.mission import MissionStatus, PlanItem
 from bench.sim.vehicle.noise import NoiseSpec, SensorNoise
 from bench.sim.vehicle.param_defs import ParamStore
 from bench.sim.vehicle.payload import Gripper, check_payload
@@ -150,6 +151,7 @@ class SimVehicle:
         self.body.place(self.body.rest_position((0.0, 0.0)))
 
         self.commander = Commander(self._params.view, home_ned_m=self.body.pos_ned_m)
+        self.commander.on_gripper = self.gripper  # a mission's DO_GRIPPER
         self._battery = Battery(self.plant)
         params = self._params.view
         #: S per axis: the MC_* rate parameters (PX4's normalized torque) -> rad/s^2 (gain_sets)
@@ -260,6 +262,43 @@ class SimVehicle:
             elif gripper.held is not None:
                 self.release()
             return CommandResult.ACCEPTED, ""
+
+    # --- missions (commander + bench.sim.vehicle.mission) ---------------------------------------
+    def upload_mission(self, plan: Sequence[PlanItem], current: int = 0) -> None:
+        """Replace the mission (items in local NED); an empty plan clears it."""
+        with self._lock:
+            self.commander.upload_mission(plan, current)
+
+    def mission_start(self, first: int | None = None) -> Reply:
+        """MAV_CMD_MISSION_START: AUTO.MISSION (from item ``first``) and arm."""
+        with self._lock:
+            self._sync_commander()
+            return self.commander.mission_start(first)
+
+    def set_mission_current(self, seq: int) -> bool:
+        """Go on from item ``seq`` (False if the mission has none)."""
+        with self._lock:
+            return self.commander.set_mission_current(int(seq))
+
+    def return_to_launch(self) -> Reply:
+        """AUTO.RTL: climb to RTL_RETURN_ALT, fly home, descend to RTL_DESCEND_ALT, land."""
+        with self._lock:
+            self._sync_commander()
+            return self.commander.return_to_launch()
+
+    def mission_status(self) -> MissionStatus:
+        """The mission's progress, as MISSION_CURRENT / MISSION_ITEM_REACHED report it."""
+        with self._lock:
+            c = self.commander
+            m = c.mission
+            return MissionStatus(
+                count=len(m.plan),
+                current=m.current,
+                reached=m.reached,
+                reached_log=tuple(m.reached_log),
+                state=m.state(c.mission_active(), c.mission_paused()),
+                finished=m.finished,
+            )
 
     def set_pickup(self, payload: Payload | None) -> None:
         """The object the gripper would grab now (None: nothing within reach)."""

@@ -191,9 +191,11 @@ def test_hold_and_posctl_hold_position_and_unsupported_modes_say_so():
     p = veh.state.true_pos_ned_m
     veh.step(2000)
     assert np.allclose(veh.state.true_pos_ned_m, p, atol=0.02)
-    for main, sub in ((1, 0), (5, 0), (AUTO, 4), (AUTO, 5)):
+    for main, sub in ((1, 0), (5, 0), (AUTO, 1)):
         result, reason = veh.set_mode(main, sub)
         assert result is CommandResult.UNSUPPORTED and "not supported" in reason
+    result, reason = veh.set_mode(AUTO, 4)  # AUTO.MISSION is a mode, but needs a mission (Commander)
+    assert result is CommandResult.DENIED and "no valid mission" in reason
     assert veh.state.mode_name == "POSCTL"
 
 
