@@ -35,11 +35,12 @@ from contextlib import AbstractAsyncContextManager, nullcontext
 from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
-from bench.devices.vehicle.base import FlightLimits, PositionSample, guard_flight
+from bench.devices.vehicle.base import FlightLimits, MissionItem, PositionSample, check_mission, guard_flight
 from bench.devices.vehicle.recording import gripper_args, position_args, recorded_command
 from bench.errors import DeviceTimeout, VehicleCommandFailed
 from bench.sim.lockstep import SnapshotRecorder
-from bench.sim.vehicle.commander import MAIN_AUTO, MAIN_OFFBOARD, SUB_LOITER, CommandResult
+from bench.sim.vehicle.commander import MAIN_AUTO, MAIN_OFFBOARD, SUB_LOITER, SUB_MISSION, CommandResult
+from bench.sim.vehicle.mission import PlanItem
 from bench.telemetry.recorder import Recorder
 
 if TYPE_CHECKING:
@@ -256,6 +257,33 @@ class LockstepVehicle:
         async with self._recorded("gripper", gripper_args(grab, instance)):
             self._accepted("gripper grab" if grab else "gripper release", self.sim.gripper(grab))
 
+    # --- Vehicle: missions (the plan handed to the simulator, no MAVLink in between) ------------------
+    async def upload_mission(self, items: Sequence[MissionItem]) -> None:
+        """The plan as the MAVLink face would make it: x, y as given, altitudes above home."""
+        check_mission(self.limits, items)
+        home_down_m = float(self.sim.state.home_pos_ned_m[2])
+        plan = [_plan_item(item, home_down_m) for item in items]
+        async with self._recorded("mission_upload", (float(len(plan)),)):
+            self.sim.upload_mission(plan)
+
+    async def start_mission(self) -> None:
+        """AUTO.MISSION (MAVSDK's ``start_mission`` sets the Mission flight mode)."""
+        async with self._recorded("mission_start"):
+            self._setpoint = None
+            self._accepted("start mission", self.sim.set_mode(MAIN_AUTO, SUB_MISSION))
+
+    async def wait_mission_current(self, seq: int, timeout_s: float = 60.0) -> int:
+        """Step until the current item is ``seq`` or later, or the mission is done (checked at 100 Hz,
+        the commander's rate, so a phase starts within 10 ms of its item)."""
+        deadline = self.sim.time_s + timeout_s
+        while True:
+            status = self.sim.mission_status()
+            if status.current >= seq or status.finished:
+                return status.current
+            if self.sim.time_s >= deadline:
+                raise DeviceTimeout(f"mission item {seq} not reached within {timeout_s:g} s")
+            await self._step(10)
+
     async def get_param(self, name: str) -> float:
         value = self.sim.get_param(name)
         if value is None:
@@ -270,3 +298,18 @@ class LockstepVehicle:
     def flight_guard(self, *, land_timeout_s: float = 60.0) -> AbstractAsyncContextManager[LockstepVehicle]:
         """On an exception or cancellation inside: land and step until disarmed; if that fails, cut the motors."""
         return guard_flight(self, land_timeout_s=land_timeout_s)
+
+
+def _plan_item(item: MissionItem, home_down_m: float) -> PlanItem:
+    """A script's mission item as the simulator's plan item (altitudes above home, as on MAVLink)."""
+    north, east, down = (float(v) for v in item.pos_ned_m)
+    if item.kind == "takeoff":
+        return PlanItem("takeoff", (math.nan, math.nan, home_down_m + down))
+    if item.kind == "waypoint":
+        pos = (north, east, home_down_m + down)
+        return PlanItem("waypoint", pos, hold_s=item.hold_s, acceptance_m=item.acceptance_m)
+    if item.kind == "gripper":
+        return PlanItem("gripper", grab=item.grab)
+    if item.kind == "land":
+        return PlanItem("land")
+    return PlanItem("rtl")

@@ -25,7 +25,7 @@ from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from bench.devices.vehicle.base import Vehicle
+from bench.devices.vehicle.base import MissionItem, Vehicle
 from bench.trials.spec import TrialSpec
 from bench.trials.summary import HoldSamples
 
@@ -125,8 +125,80 @@ async def grasp(v: Vehicle, f: Flight) -> None:
 
 
 async def fly(vehicle: Vehicle, f: Flight) -> None:
-    """Fly ``f.spec`` (hover or grasp) on ``vehicle``."""
+    """Fly ``f.spec`` (hover or grasp) on ``vehicle``, in offboard or as a mission (``spec.flown_as``)."""
+    if f.spec.flown_as == "mission":
+        await fly_mission(vehicle, f)
+        return
     await (hover if f.spec.kind == "hover" else grasp)(vehicle, f)
+
+
+#: hold items at the hover point accept this far off (m): their hold counts from when they become
+#: current, as the offboard script's sleeps do, even while the vehicle sags after a grab
+HOLD_ACCEPT_M = 1.0
+#: what a mission item starts, once it is the current item: (the phase or None, the event or None)
+Mark = tuple[str | None, str | None]
+
+
+def mission_items(spec: TrialSpec) -> tuple[list[MissionItem], list[Mark]]:
+    """The trial as a mission and, per item, the phase and event that start when it becomes current.
+
+    The same flight as :func:`hover` / :func:`grasp`: take-off to ``takeoff_alt_m``, the waypoints, the
+    hover point (reached within 0.2 m, as the offboard script waits), then the holds as waypoints with a
+    hold time at the hover point, DO_GRIPPER grab and release for a grasp, and a landing.
+    """
+    hover = spec.hover_ned_m
+    items: list[MissionItem] = [MissionItem("takeoff", hover)]
+    marks: list[Mark] = [("takeoff", None)]
+
+    def hold(seconds: float, phase: str | None) -> None:
+        items.append(MissionItem("waypoint", hover, hold_s=seconds, acceptance_m=HOLD_ACCEPT_M))
+        marks.append((phase, None))
+
+    for i, point in enumerate(spec.waypoints_ned_m):
+        items.append(MissionItem("waypoint", point, acceptance_m=0.2))
+        marks.append((f"waypoint {i + 1}", None))
+    items.append(MissionItem("waypoint", hover, acceptance_m=0.2))
+    marks.append(("to the hover point", None))
+    if spec.kind == "hover":
+        hold(spec.settle_hold_s, "hold (settling)")
+        hold(spec.hover_s - spec.settle_hold_s, "hold")
+    else:
+        hold(spec.settle_s, "hover before the grab")
+        items.append(MissionItem("gripper", grab=True))
+        marks.append((None, "grab"))
+        hold_s = min(CARRY_HOLD_S, spec.carry_s / 2)
+        hold(spec.carry_s - hold_s, "carry (settling)")
+        hold(hold_s, "hold")
+        items.append(MissionItem("gripper", grab=False))
+        marks.append(("after the drop", "drop"))
+        hold(spec.after_s, None)
+    items.append(MissionItem("land"))
+    marks.append(("landing", None))
+    return items, marks
+
+
+async def fly_mission(v: Vehicle, f: Flight) -> None:
+    """The trial flown as a mission: upload, arm, start, and follow the current item to set the phases
+    (and the grab / drop events) the offboard script sets, so the summary and the companion see the same."""
+    spec = f.spec
+    items, marks = mission_items(spec)
+    await v.wait_healthy()
+    async with _guard(v, f):
+        f.phase = "takeoff"
+        await v.upload_mission(items)
+        await v.arm()
+        f.takeoff_s = f.clock()
+        await v.start_mission()
+        timeout_s = 60.0 + sum(item.hold_s for item in items)
+        for seq, (phase, event) in enumerate(marks):
+            if seq > 0:
+                await v.wait_mission_current(seq, timeout_s=timeout_s)
+            if event is not None:
+                f.event(event)
+            if phase is not None and phase != f.phase:
+                f.phase = phase
+        await v.wait_disarmed(timeout_s=LAND_TIMEOUT_S + 60.0)
+    f.phase = "landed"
 
 
 @contextlib.asynccontextmanager

@@ -7,7 +7,9 @@
 Top-level keys: ``kind`` (``hover`` | ``grasp``), ``vehicle`` (``morphing`` | ``morphing-conventional``
 | ``fixed`` | ``morphing-at-x``, :mod:`bench.trials.variants`), ``solver`` (the companion's: ``exact`` |
 ``paper``, eq 10 in the loop), ``estimator`` (``hover`` | ``dynamic``), ``gains`` (the firmware's
-rate-loop gain set: ``bench`` | ``bench-i50`` | ``px4``), ``seed``; tables ``[payload]`` (mounted from the start:
+rate-loop gain set: ``bench`` | ``bench-i50`` | ``px4``), ``seed``, ``flown_as`` (``offboard``, the
+default: setpoints streamed by the script | ``mission``: the same flight uploaded as a MAVLink mission,
+:func:`bench.trials.script.mission_items`); tables ``[payload]`` (mounted from the start:
 ``mass_kg``, ``at_m = [x, y]`` body frame), ``[flight]`` (``takeoff_alt_m``, ``hover_s``,
 ``waypoints_ned_m`` = a list of [north, east, down] visited before the hold), ``[grasp]`` (the
 object within reach and the gripper events: ``mass_kg``, ``at_m``, ``settle_s`` before the grab,
@@ -36,6 +38,7 @@ from bench.tomlspec import read_toml
 from bench.trials.variants import VARIANTS, Variant, variant
 
 KINDS = ("hover", "grasp")
+FLOWN_AS = ("offboard", "mission")
 
 
 @dataclass(frozen=True)
@@ -51,6 +54,8 @@ class TrialSpec:
     #: the simulated firmware's rate-loop gain set (``bench.sim.vehicle.gain_sets``)
     gains: str = "bench"
     seed: int = 1
+    #: ``offboard`` (setpoints from the script) or ``mission`` (uploaded, flown by the autopilot)
+    flown_as: str = "offboard"
     payload_mass_kg: float = 0.0
     payload_at_m: tuple[float, float] = (0.0, 0.0)
     takeoff_alt_m: float = 2.0
@@ -79,7 +84,7 @@ class TrialSpec:
         return dataclasses.asdict(self)
 
 
-_TOP = {"kind", "vehicle", "solver", "estimator", "gains", "seed", "payload", "flight", "grasp", "limits"}
+_TOP = {"kind", "vehicle", "solver", "estimator", "gains", "seed", "flown_as", "payload", "flight", "grasp", "limits"}
 _TABLES: dict[str, set[str]] = {
     "payload": {"mass_kg", "at_m"},
     "flight": {"takeoff_alt_m", "hover_s", "waypoints_ned_m", "settle_hold_s"},
@@ -123,7 +128,7 @@ def parse_trial_spec(data: dict[str, Any], *, kind: str | None = None) -> TrialS
         raise SpecError(f"kind: must be one of {', '.join(KINDS)}, got {values['kind']!r}", field="kind")
     if "vehicle" in data:
         values["vehicle"] = variant(str(data["vehicle"])).name
-    for key in ("solver", "estimator", "gains"):
+    for key in ("solver", "estimator", "gains", "flown_as"):
         if key in data:
             values[key] = data[key]
     if "seed" in data:
@@ -158,7 +163,7 @@ def _field(table: str, key: str, name: str, value: Any) -> dict[str, Any]:
 def check_spec(spec: TrialSpec) -> TrialSpec:
     """Cross-field checks: setpoints inside the limits, the hold's settling shorter than the hold."""
     variant(spec.vehicle)
-    for key, choices in (("solver", SOLVERS), ("estimator", ESTIMATORS), ("gains", GAIN_SETS)):
+    for key, choices in (("solver", SOLVERS), ("estimator", ESTIMATORS), ("gains", GAIN_SETS), ("flown_as", FLOWN_AS)):
         value = getattr(spec, key)
         if value not in choices:
             raise SpecError(f"{key}: must be one of {', '.join(choices)}, got {value!r}", field=key)

@@ -27,7 +27,7 @@ from collections.abc import AsyncIterator, Sequence
 from contextlib import AbstractAsyncContextManager, asynccontextmanager
 from dataclasses import dataclass
 from types import TracebackType
-from typing import TYPE_CHECKING, Protocol, TypeVar, runtime_checkable
+from typing import TYPE_CHECKING, Literal, Protocol, TypeVar, runtime_checkable
 
 from bench.errors import FlightLimitExceeded
 
@@ -63,6 +63,24 @@ class PositionSample:
 
     pos_ned_m: tuple[float, float, float]
     vel_ned_m_s: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One item of a mission as a flight script writes it (NED m from home; the backends convert).
+
+    ``takeoff``: climb to ``-pos_ned_m[2]`` above home where the vehicle is; ``waypoint``: fly to
+    ``pos_ned_m``, reached within ``acceptance_m`` (0: the autopilot's default), then hold ``hold_s``;
+    ``gripper``: grab (``grab``) or release (MAV_CMD_DO_GRIPPER); ``land``: land here; ``rtl``: return
+    to launch and land. On MAVLink they are MISSION_ITEM_INTs (MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+    MAV_FRAME_MISSION for the DO items), one per item, so item ``i`` is mission seq ``i``.
+    """
+
+    kind: Literal["takeoff", "waypoint", "gripper", "land", "rtl"]
+    pos_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    hold_s: float = 0.0
+    acceptance_m: float = 0.0
+    grab: bool = False
 
 
 @runtime_checkable
@@ -142,6 +160,18 @@ class Vehicle(Protocol):
         """Grab or release."""
         ...
 
+    async def upload_mission(self, items: Sequence[MissionItem]) -> None:
+        """Replace the vehicle's mission (checked against the geofence first)."""
+        ...
+
+    async def start_mission(self) -> None:
+        """Fly the mission (AUTO.MISSION; arm first)."""
+        ...
+
+    async def wait_mission_current(self, seq: int, timeout_s: float = 60.0) -> int:
+        """Wait until the mission's current item is ``seq`` or later (or the mission is done); the current seq."""
+        ...
+
     async def get_param(self, name: str) -> float:
         """A parameter's value (``VehicleCommandFailed`` if the vehicle has none)."""
         ...
@@ -153,6 +183,15 @@ class Vehicle(Protocol):
     def flight_guard(self, *, land_timeout_s: float = 60.0) -> AbstractAsyncContextManager[Vehicle]:
         """On an exception or cancellation inside: land and wait for disarm; if that fails, cut the motors."""
         ...
+
+
+def check_mission(limits: FlightLimits, items: Sequence[MissionItem]) -> None:
+    """Every position of ``items`` inside the geofence (FlightLimitExceeded before anything is sent)."""
+    for item in items:
+        if item.kind == "waypoint":
+            limits.check_position(item.pos_ned_m)
+        elif item.kind == "takeoff":
+            limits.check_altitude(-float(item.pos_ned_m[2]))
 
 
 V = TypeVar("V", bound=Vehicle)

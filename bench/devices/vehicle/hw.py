@@ -37,12 +37,14 @@ from typing import Any, Literal
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk, MavsdkError
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.gripper import GripperAsync
+from mavsdk.asyncio.plugins.mission_raw import MissionItem as RawMissionItem
+from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync, MissionRawError
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw
 from mavsdk.asyncio.plugins.param import ParamAsync, ParamError, ParamResult
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
 from bench.devices.uri import MAVLINK_SCHEMES, parse
-from bench.devices.vehicle.base import FlightLimits, PositionSample, guard_flight
+from bench.devices.vehicle.base import FlightLimits, MissionItem, PositionSample, check_mission, guard_flight
 from bench.devices.vehicle.recording import LinkRecording, gripper_args, position_args
 from bench.errors import DeviceTimeout, VehicleCommandFailed
 from bench.telemetry.recorder import Recorder
@@ -77,6 +79,7 @@ class VehicleLink:
         self.offboard = OffboardAsync(system)
         self.param = ParamAsync(system)
         self.gripper_plugin = GripperAsync(system)
+        self.mission_raw = MissionRawAsync(system)
 
     @classmethod
     async def connect(
@@ -278,6 +281,39 @@ class VehicleLink:
             else:
                 await self._command("gripper release", lambda: self.gripper_plugin.release(instance))
 
+    # --- missions (MAVSDK's MissionRaw: MISSION_ITEM_INT with any command, so DO_GRIPPER too) ---------
+    async def upload_mission(self, items: Sequence[MissionItem]) -> None:
+        """Upload ``items`` as MISSION_ITEM_INTs about the vehicle's home (HOME_POSITION)."""
+        check_mission(self.limits, items)
+        home = await self._wait_for("home position", self.telemetry.subscribe_home(), lambda _h: True, 10.0)
+        raw = [_raw_item(i, item, home.latitude_deg, home.longitude_deg) for i, item in enumerate(items)]
+        async with self._recorded("mission_upload", (float(len(raw)),)):
+            await self._mission("upload mission", lambda: self.mission_raw.upload_mission(raw))
+
+    async def start_mission(self) -> None:
+        """AUTO.MISSION (MAVSDK sets the Mission flight mode)."""
+        async with self._recorded("mission_start"):
+            await self._mission("start mission", self.mission_raw.start_mission)
+
+    async def wait_mission_current(self, seq: int, timeout_s: float = 60.0) -> int:
+        """Wait until MISSION_CURRENT is ``seq`` or later (MAVSDK's mission progress)."""
+        progress = await self._wait_for(
+            f"mission item {seq}",
+            self.mission_raw.subscribe_mission_progress(),
+            lambda p: p.current >= seq or (p.total > 0 and p.current >= p.total),
+            timeout_s,
+        )
+        return int(progress.current)
+
+    async def _mission(self, what: str, call: Callable[[], Any]) -> Any:
+        try:
+            async with asyncio.timeout(self.command_timeout_s):
+                return await call()
+        except TimeoutError:
+            raise DeviceTimeout(f"{what}: no answer within {self.command_timeout_s:g} s") from None
+        except MissionRawError as exc:
+            raise VehicleCommandFailed(f"{what} failed: {exc}") from None
+
     # --- parameters ---------------------------------------------------------------------------
     async def get_param(self, name: str) -> float:
         """A parameter's value, REAL32 or INT32 (VehicleCommandFailed if the vehicle has none)."""
@@ -321,3 +357,32 @@ class VehicleLink:
     def flight_guard(self, *, land_timeout_s: float = 60.0) -> AbstractAsyncContextManager[VehicleLink]:
         """On an exception or cancellation inside: land and wait for disarm; if that fails, cut the motors."""
         return guard_flight(self, land_timeout_s=land_timeout_s)
+
+
+#: MAVLink ids the raw items use (common.xml)
+_FRAME_MISSION, _FRAME_GLOBAL_RELATIVE_ALT_INT = 2, 6
+_CMD = {"waypoint": 16, "rtl": 20, "land": 21, "takeoff": 22, "gripper": 211}
+EARTH_RADIUS_M = 6_378_137.0
+
+
+def _raw_item(seq: int, item: MissionItem, home_lat_deg: float, home_lon_deg: float) -> RawMissionItem:
+    """``item`` as a MISSION_ITEM_INT: positions to lat/lon about home (flat earth, as the sim's telemetry),
+    altitudes relative to home; DO items in MAV_FRAME_MISSION."""
+    north, east, down = (float(v) for v in item.pos_ned_m)
+    lat = home_lat_deg + math.degrees(north / EARTH_RADIUS_M)
+    lon = home_lon_deg + math.degrees(east / (EARTH_RADIUS_M * math.cos(math.radians(home_lat_deg))))
+    common = {"seq": seq, "command": _CMD[item.kind], "current": int(seq == 0), "autocontinue": 1}
+    if item.kind == "gripper":
+        return RawMissionItem(frame=_FRAME_MISSION, param1=1.0, param2=1.0 if item.grab else 0.0, **common)
+    if item.kind == "rtl":
+        return RawMissionItem(frame=_FRAME_MISSION, **common)
+    x, y = (0, 0) if item.kind in ("takeoff", "land") else (round(lat * 1e7), round(lon * 1e7))
+    return RawMissionItem(
+        frame=_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        param1=item.hold_s,
+        param2=item.acceptance_m,
+        x=x,
+        y=y,
+        z=-down if item.kind != "land" else 0.0,
+        **common,
+    )

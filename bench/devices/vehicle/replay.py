@@ -40,7 +40,7 @@ from typing import NamedTuple
 from google.protobuf.message import Message
 from mavsdk.asyncio.plugins.telemetry import FlightMode as MavsdkFlightMode
 
-from bench.devices.vehicle.base import FlightLimits, PositionSample
+from bench.devices.vehicle.base import FlightLimits, MissionItem, PositionSample
 from bench.devices.vehicle.params_file import parse_params
 from bench.devices.vehicle.recording import (
     COMMAND_TOPIC,
@@ -305,6 +305,15 @@ class ReplayVehicle:
         await self._command("gripper", gripper_args(grab, instance))
 
     # --- parameters ----------------------------------------------------------------------------
+    async def upload_mission(self, items: Sequence[MissionItem]) -> None:
+        raise VehicleCommandFailed("a replay cannot fly a mission: the recordings hold offboard commands only")
+
+    async def start_mission(self) -> None:
+        raise VehicleCommandFailed("a replay cannot fly a mission: the recordings hold offboard commands only")
+
+    async def wait_mission_current(self, seq: int, timeout_s: float = 60.0) -> int:
+        raise VehicleCommandFailed("a replay cannot fly a mission: the recordings hold offboard commands only")
+
     async def get_param(self, name: str) -> float:
         """What the script set during this replay, else the value in the attached ``.params`` file."""
         if name in self._params:
