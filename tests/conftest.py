@@ -22,6 +22,7 @@ REAL_TIME_FLIGHTS = (
     "tests/companion/test_companion_hover.py",
     "tests/companion/test_companion_cli.py",
     "tests/sim/mavlink/test_mavsdk_flight.py",
+    "tests/sim/mavlink/test_mavsdk_mission.py",
     "tests/devices/vehicle/",
     "tests/service/",
     "tests/test_wheel.py",
