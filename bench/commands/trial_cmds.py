@@ -32,6 +32,9 @@ SolverOpt = Annotated[
 MassOpt = Annotated[float | None, typer.Option("--payload-mass", help="payload mounted from the start, kg")]
 AtOpt = Annotated[tuple[float, float] | None, typer.Option("--payload-at", help="its body x, y in m")]
 DurationOpt = Annotated[float | None, typer.Option("--duration", help="hover: the hold, s")]
+MissionOpt = Annotated[
+    bool, typer.Option("--mission", help='fly it as a MAVLink mission (the spec\'s flown_as = "mission")')
+]
 SeedOpt = Annotated[int | None, typer.Option(help="seed of the simulator's noise, gusts and rotor spread")]
 RecordOpt = Annotated[
     Path | None,
@@ -167,6 +170,7 @@ def trial_hover(
     payload_at: AtOpt = None,
     duration: DurationOpt = None,
     seed: SeedOpt = None,
+    mission: MissionOpt = False,
     record: RecordOpt = None,
     as_json: JsonOpt = False,
     connect: ConnectOpt = None,
@@ -175,7 +179,7 @@ def trial_hover(
 ) -> None:
     """Take off, hold the setpoint for the given time with the payload mounted, land."""
     flags: dict[str, Any] = {"vehicle": vehicle, "solver": solver, "seed": seed, "flight.hover_s": duration}
-    flags |= {"payload.mass_kg": payload_mass, "payload.at_m": payload_at}
+    flags |= {"payload.mass_kg": payload_mass, "payload.at_m": payload_at, "flown_as": "mission" if mission else None}
     _run("hover", spec, flags, record, as_json, connect, arms, companion_link)
 
 
@@ -187,6 +191,7 @@ def trial_grasp(
     payload_mass: MassOpt = None,
     payload_at: AtOpt = None,
     seed: SeedOpt = None,
+    mission: MissionOpt = False,
     record: RecordOpt = None,
     as_json: JsonOpt = False,
     connect: ConnectOpt = None,
@@ -195,7 +200,7 @@ def trial_grasp(
 ) -> None:
     """Hover, grab the object with the gripper (DO_GRIPPER), carry it, release it, land."""
     flags: dict[str, Any] = {"vehicle": vehicle, "solver": solver, "seed": seed}
-    flags |= {"payload.mass_kg": payload_mass, "payload.at_m": payload_at}
+    flags |= {"payload.mass_kg": payload_mass, "payload.at_m": payload_at, "flown_as": "mission" if mission else None}
     _run("grasp", spec, flags, record, as_json, connect, arms, companion_link)
 
 
