@@ -10,7 +10,9 @@ Top-level keys: ``kind`` (``hover`` | ``grasp``), ``vehicle`` (``morphing`` | ``
 ``MQ_*`` contract, | ``stock``, PX4 as it ships; default: the vehicle's, stock for ``fixed`` and
 ``morphing-conventional``; ``morphing`` on ``stock`` runs its companion as ``morph``, said in one
 line), ``gains`` (the firmware's
-rate-loop gain set: ``bench`` | ``bench-i50`` | ``px4``), ``seed``; tables ``[payload]`` (mounted from the start:
+rate-loop gain set: ``bench`` | ``bench-i50`` | ``px4``), ``seed``, ``flown_as`` (``offboard``, the
+default: setpoints streamed by the script | ``mission``: the same flight uploaded as a MAVLink mission,
+:func:`bench.trials.script.mission_items`); tables ``[payload]`` (mounted from the start:
 ``mass_kg``, ``at_m = [x, y]`` body frame), ``[flight]`` (``takeoff_alt_m``, ``hover_s``,
 ``waypoints_ned_m`` = a list of [north, east, down] visited before the hold), ``[grasp]`` (the
 object within reach and the gripper events: ``mass_kg``, ``at_m``, ``settle_s`` before the grab,
@@ -40,6 +42,7 @@ from bench.tomlspec import read_toml
 from bench.trials.variants import VARIANTS, Variant, variant
 
 KINDS = ("hover", "grasp")
+FLOWN_AS = ("offboard", "mission")
 
 
 @dataclass(frozen=True)
@@ -57,6 +60,8 @@ class TrialSpec:
     #: the firmware personality (``modified`` | ``stock``); "" is the vehicle's own
     firmware: str = ""
     seed: int = 1
+    #: ``offboard`` (setpoints from the script) or ``mission`` (uploaded, flown by the autopilot)
+    flown_as: str = "offboard"
     payload_mass_kg: float = 0.0
     payload_at_m: tuple[float, float] = (0.0, 0.0)
     takeoff_alt_m: float = 2.0
@@ -90,7 +95,20 @@ class TrialSpec:
         return dataclasses.asdict(self)
 
 
-_TOP = {"kind", "vehicle", "solver", "estimator", "gains", "firmware", "seed", "payload", "flight", "grasp", "limits"}
+_TOP = {
+    "kind",
+    "vehicle",
+    "solver",
+    "estimator",
+    "gains",
+    "firmware",
+    "seed",
+    "flown_as",
+    "payload",
+    "flight",
+    "grasp",
+    "limits",
+}
 _TABLES: dict[str, set[str]] = {
     "payload": {"mass_kg", "at_m"},
     "flight": {"takeoff_alt_m", "hover_s", "waypoints_ned_m", "settle_hold_s"},
@@ -134,7 +152,7 @@ def parse_trial_spec(data: dict[str, Any], *, kind: str | None = None) -> TrialS
         raise SpecError(f"kind: must be one of {', '.join(KINDS)}, got {values['kind']!r}", field="kind")
     if "vehicle" in data:
         values["vehicle"] = variant(str(data["vehicle"])).name
-    for key in ("solver", "estimator", "gains", "firmware"):
+    for key in ("solver", "estimator", "gains", "firmware", "flown_as"):
         if key in data:
             values[key] = data[key]
     if "seed" in data:
@@ -169,7 +187,13 @@ def _field(table: str, key: str, name: str, value: Any) -> dict[str, Any]:
 def check_spec(spec: TrialSpec) -> TrialSpec:
     """Cross-field checks: setpoints inside the limits, the hold's settling shorter than the hold."""
     variant(spec.vehicle)
-    named = (("solver", SOLVERS), ("estimator", ESTIMATORS), ("gains", GAIN_SETS), ("firmware", FIRMWARES))
+    named = (
+        ("solver", SOLVERS),
+        ("estimator", ESTIMATORS),
+        ("gains", GAIN_SETS),
+        ("firmware", FIRMWARES),
+        ("flown_as", FLOWN_AS),
+    )
     for key, choices in named:
         value = getattr(spec, key)
         if value not in choices and not (key == "firmware" and value == ""):
