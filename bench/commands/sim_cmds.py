@@ -38,6 +38,13 @@ def sim(
     controller: Annotated[
         str | None, typer.Option(help="adaptive or conventional (default: as MQ_CTRL_MODE says)")
     ] = None,
+    firmware: Annotated[
+        str,
+        typer.Option(
+            help="modified (PX4 with the MQ_* model contract) or stock (PX4 as it ships: no MQ_*, CA_ROTOR* "
+            "taken only while disarmed)"
+        ),
+    ] = "modified",
     payload_mass: Annotated[float, typer.Option(help="payload carried from the start, kg")] = 0.0,
     payload_at: Annotated[tuple[float, float], typer.Option(help="payload position x y in the body frame, m")] = (
         0.0,
@@ -92,6 +99,7 @@ def sim(
     spec = sim_spec(
         vehicle=vehicle,
         controller=controller,
+        firmware=firmware,
         payload_mass=payload_mass,
         payload_at=payload_at,
         pickup_mass=pickup_mass,
@@ -121,8 +129,9 @@ def sim(
         assert sitl is not None  # the spec has links
         if added:
             typer.echo(
-                f"warning: {len(added)} parameters of {params} are not in the firmware; served but unused: "
-                f"{', '.join(added[:8])}{' ...' if len(added) > 8 else ''}",
+                f"warning: {len(added)} parameters of {params} are not in the {firmware} firmware; "
+                + ("skipped, as PX4's param load skips them: " if firmware == "stock" else "served but unused: ")
+                + f"{', '.join(added[:8])}{' ...' if len(added) > 8 else ''}",
                 err=True,
             )
         previous = {s: signal.signal(s, lambda *_: sitl.stop()) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -131,8 +140,9 @@ def sim(
             links = ", ".join(str(ep.address) for ep in sitl.server.endpoints)
             devices = "".join(f" {link}" for link in sitl.device_links)
             typer.echo(
-                f"sim ready: mavlink {links}{devices} vehicle={vehicle} "
-                f"controller={controller or 'MQ_CTRL_MODE'} gains={gains} speed={speed:g} seed={seed}"
+                f"sim ready: mavlink {links}{devices} vehicle={vehicle} firmware={firmware} "
+                f"controller={sitl.vehicle.state.controller if firmware == 'stock' else controller or 'MQ_CTRL_MODE'} "
+                f"gains={gains} speed={speed:g} seed={seed}"
             )
             stats = sitl.run()
         finally:

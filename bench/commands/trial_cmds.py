@@ -29,6 +29,13 @@ VehicleOpt = Annotated[
 SolverOpt = Annotated[
     str | None, typer.Option(help="the companion's morphology solver: exact | paper (eq 10 in the loop)")
 ]
+FirmwareOpt = Annotated[
+    str | None,
+    typer.Option(
+        help="the simulated firmware: modified (the MQ_* contract) | stock (PX4 as it ships; default: the "
+        "vehicle's own, stock for fixed and morphing-conventional)"
+    ),
+]
 MassOpt = Annotated[float | None, typer.Option("--payload-mass", help="payload mounted from the start, kg")]
 AtOpt = Annotated[tuple[float, float] | None, typer.Option("--payload-at", help="its body x, y in m")]
 DurationOpt = Annotated[float | None, typer.Option("--duration", help="hover: the hold, s")]
@@ -166,6 +173,7 @@ def trial_hover(
     spec: SpecArg = None,
     vehicle: VehicleOpt = None,
     solver: SolverOpt = None,
+    firmware: FirmwareOpt = None,
     payload_mass: MassOpt = None,
     payload_at: AtOpt = None,
     duration: DurationOpt = None,
@@ -178,7 +186,8 @@ def trial_hover(
     companion_link: CompanionLinkOpt = None,
 ) -> None:
     """Take off, hold the setpoint for the given time with the payload mounted, land."""
-    flags: dict[str, Any] = {"vehicle": vehicle, "solver": solver, "seed": seed, "flight.hover_s": duration}
+    flags: dict[str, Any] = {"vehicle": vehicle, "solver": solver, "firmware": firmware, "seed": seed}
+    flags["flight.hover_s"] = duration
     flags |= {"payload.mass_kg": payload_mass, "payload.at_m": payload_at, "flown_as": "mission" if mission else None}
     _run("hover", spec, flags, record, as_json, connect, arms, companion_link)
 
@@ -188,6 +197,7 @@ def trial_grasp(
     spec: SpecArg = None,
     vehicle: VehicleOpt = None,
     solver: SolverOpt = None,
+    firmware: FirmwareOpt = None,
     payload_mass: MassOpt = None,
     payload_at: AtOpt = None,
     seed: SeedOpt = None,
@@ -199,7 +209,7 @@ def trial_grasp(
     companion_link: CompanionLinkOpt = None,
 ) -> None:
     """Hover, grab the object with the gripper (DO_GRIPPER), carry it, release it, land."""
-    flags: dict[str, Any] = {"vehicle": vehicle, "solver": solver, "seed": seed}
+    flags: dict[str, Any] = {"vehicle": vehicle, "solver": solver, "firmware": firmware, "seed": seed}
     flags |= {"payload.mass_kg": payload_mass, "payload.at_m": payload_at, "flown_as": "mission" if mission else None}
     _run("grasp", spec, flags, record, as_json, connect, arms, companion_link)
 

@@ -9,8 +9,9 @@
   controller", which is what an unmodified PX4 allows in flight;
 * ``fixed``: the fixed X quadrotor (no arm servos) on stock PX4; the companion only estimates.
 
-The stock firmware's controller is, to the last digit, the modified firmware's conventional one
-(``MQ_CTRL_MODE`` 0) until someone sets ``CA_ROTOR*``; ``tests/trials`` checks it.
+The stock firmware's controller is the modified firmware's conventional one (``MQ_CTRL_MODE`` 0)
+until someone sets ``CA_ROTOR*``, but for the float32 rounding of those parameters (a flight's
+figures agree to about 1e-8); ``tests/trials/test_stock_trial.py`` checks it.
 
 One more, not the paper's: ``morphing-at-x``, the morphing frame whose arms stay at X (conventional
 controller, an estimate-only companion) - the fixed X flown on the morphing frame's servos, a check

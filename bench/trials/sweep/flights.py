@@ -61,7 +61,12 @@ def fly_hover(key: RunKey, hover: TrialSpec) -> dict[str, Any]:
             "payload_mass_kg": spec.payload_mass_kg,
             "payload_at_m": list(key.payload_at_m),
         },
-        "vehicle": {"airframe": v.airframe, "controller": v.controller, "companion": v.companion},
+        "vehicle": {
+            "airframe": v.airframe,
+            "controller": v.controller,
+            "companion": flown.companion.mode,
+            "firmware": spec.firmware_flown,
+        },
         "outcome": outcome,
         "aborted": flown.flight.aborted,
         "crashed": run.crashed,

@@ -12,54 +12,25 @@ from __future__ import annotations
 
 import asyncio
 import math
-import signal
-import subprocess
-import sys
 import time
 from contextlib import aclosing
 
 import pytest
 from mavsdk.asyncio.plugins.telemetry import FlightMode
 
-from bench.devices.uri import free_udp_port
 from bench.devices.vehicle.hw import VehicleLink
 from bench.devices.vehicle.params_file import read_params
 from bench.errors import FlightLimitExceeded
 from bench.sim.mavlink.param_table import FIRMWARE_PARAMS
+from tests.sim.mavlink.sim_process import sim_process
 
 TARGET_NED_M = (1.0, 0.0, -2.0)
 
 
 @pytest.fixture
 def sim_port():
-    port = free_udp_port()
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "bench.cli",
-            "sim",
-            "--mavlink",
-            f"udpout://127.0.0.1:{port}",
-            "--pickup-mass",
-            "0.5",
-            "--pickup-at",
-            "0",
-            "0.2",
-            "--seed",
-            "7",
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    line = proc.stdout.readline()
-    assert line.startswith("sim ready:"), proc.stderr.read() if proc.poll() is not None else line
-    yield port
-    proc.send_signal(signal.SIGTERM)
-    _out, err = proc.communicate(timeout=10)
-    assert proc.returncode == 0, err
-    assert "Traceback" not in err
+    with sim_process("--pickup-mass", "0.5", "--pickup-at", "0", "0.2", "--seed", "7") as port:
+        yield port
 
 
 async def _first(stream, predicate, timeout_s: float = 5.0):

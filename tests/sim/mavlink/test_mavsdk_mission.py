@@ -11,32 +11,22 @@ from __future__ import annotations
 
 import asyncio
 import math
-import signal
-import subprocess
-import sys
 import time
 
 import pytest
 from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan
 
-from bench.devices.uri import free_udp_port
 from bench.devices.vehicle.base import MissionItem as BenchItem
 from bench.devices.vehicle.hw import VehicleLink
+from tests.sim.mavlink.sim_process import sim_process
 
 SPEED = 2.0
 
 
 @pytest.fixture
 def sim_port():
-    port = free_udp_port()
-    cmd = [sys.executable, "-m", "bench.cli", "sim", "--mavlink", f"udpout://127.0.0.1:{port}", "--seed", "5"]
-    proc = subprocess.Popen([*cmd, "--speed", str(SPEED)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    line = proc.stdout.readline()
-    assert line.startswith("sim ready:"), proc.stderr.read() if proc.poll() is not None else line
-    yield port
-    proc.send_signal(signal.SIGTERM)
-    _out, err = proc.communicate(timeout=10)
-    assert proc.returncode == 0, err
+    with sim_process("--seed", "5", "--speed", str(SPEED)) as port:
+        yield port
 
 
 def _item(lat: float, lon: float, alt_m: float, *, hold_s: float = math.nan, takeoff: bool = False) -> MissionItem:
