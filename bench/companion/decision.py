@@ -215,8 +215,6 @@ class Companion:
         #: stock firmware: push CA_ROTORn_PX/PY once landed and disarmed after a flight
         self.push_geometry_on_land = push_geometry_on_land and firmware == "stock" and mode in MORPHING_MODES
         self._flown = False
-        #: the allocator geometries pushed between flights: (time_s, CA_ROTOR* values)
-        self.geometry_pushes: list[tuple[float, dict[str, float]]] = []
         self.mode: Mode = mode
         self.solver: Solver = solver
         self.policy = policy
@@ -331,7 +329,6 @@ class Companion:
         values = allocator_geometry(self.spec, np.asarray(self.theta_meas_rad), payload)
         out.push = {**(out.push or {}), **values}
         out.final = True
-        self.geometry_pushes.append((now_s, values))
         what = (
             "no payload"
             if payload is None

@@ -14,7 +14,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -83,10 +83,12 @@ def companion_process(
 
 
 class TruthSampler:
-    """Samples the simulator's truth at ``rate_hz`` on a thread (wall time, sim state)."""
+    """Samples the simulator's truth at ``rate_hz`` on a thread (wall time, sim state); ``read``
+    samples something else of the simulator instead."""
 
-    def __init__(self, bench: SimBench, rate_hz: float = 20.0) -> None:
+    def __init__(self, bench: SimBench, rate_hz: float = 20.0, read: Callable[[], object] | None = None) -> None:
         self.bench = bench
+        self.read = read or bench.truth
         self.period_s = 1.0 / rate_hz
         self.samples: list[tuple[float, object]] = []
         self._stop = threading.Event()
@@ -94,7 +96,7 @@ class TruthSampler:
 
     def _run(self) -> None:
         while not self._stop.is_set():
-            self.samples.append((time.time(), self.bench.truth()))
+            self.samples.append((time.time(), self.read()))
             self._stop.wait(self.period_s)
 
     def __enter__(self) -> TruthSampler:

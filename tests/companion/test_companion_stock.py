@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import asyncio
 import math
-import threading
 import time
 
 import numpy as np
@@ -46,28 +45,9 @@ def rotors_eq1(theta_rad) -> np.ndarray:
     )
 
 
-class AllocatorWatch:
-    """While the vehicle is armed: what its parameters say of the geometry and what its allocation flies."""
-
-    def __init__(self, vehicle) -> None:
-        self.vehicle = vehicle
-        self.armed: list[tuple[dict[str, float], tuple]] = []
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-
-    def _run(self) -> None:
-        while not self._stop.wait(0.1):
-            if self.vehicle.state.armed:
-                params = {k: self.vehicle.params[k] for k in GEOMETRY}
-                self.armed.append((params, self.vehicle.allocation_rotors_m))
-
-    def __enter__(self) -> AllocatorWatch:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self._stop.set()
-        self._thread.join(2.0)
+def allocator_view(vehicle):
+    """What the vehicle's parameters say of the geometry and what its allocation flies, and whether it is armed."""
+    return vehicle.state.armed, {k: vehicle.params[k] for k in GEOMETRY}, vehicle.allocation_rotors_m
 
 
 def _wait_for(check, timeout_s: float) -> bool:
@@ -92,9 +72,9 @@ def test_stock_px4_morphs_in_flight_and_takes_the_geometry_between_flights(tmp_p
         boot_allocation = vehicle.allocation_rotors_m
         extra = ("--push-geometry-on-land",)
         with TruthSampler(bench) as truth, companion_process(bench, record, "adaptive", extra) as proc:
-            with AllocatorWatch(vehicle) as watch:
+            with TruthSampler(bench, 10.0, read=lambda: allocator_view(vehicle)) as watch:
                 asyncio.run(_hover(bench.script_url, 22.0, first))
-            armed_in_first = list(watch.armed)
+            armed_in_first = [(params, allocation) for _t, (armed, params, allocation) in watch.samples if armed]
             # landed, disarmed: the companion hands the allocator the geometry, which stock PX4 takes now
             pushed = _wait_for(lambda: any(vehicle.params[k] != boot_geometry[k] for k in GEOMETRY), 15.0)
             assert pushed, "no geometry push after the landing"

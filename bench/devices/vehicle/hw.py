@@ -38,7 +38,7 @@ from mavsdk.asyncio import ComponentType, Configuration, Mavsdk, MavsdkError
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.gripper import GripperAsync
 from mavsdk.asyncio.plugins.mission_raw import MissionItem as RawMissionItem
-from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync, MissionRawError
+from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw
 from mavsdk.asyncio.plugins.param import ParamAsync, ParamError, ParamResult
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
@@ -288,12 +288,12 @@ class VehicleLink:
         home = await self._wait_for("home position", self.telemetry.subscribe_home(), lambda _h: True, 10.0)
         raw = [_raw_item(i, item, home.latitude_deg, home.longitude_deg) for i, item in enumerate(items)]
         async with self._recorded("mission_upload", (float(len(raw)),)):
-            await self._mission("upload mission", lambda: self.mission_raw.upload_mission(raw))
+            await self._command("upload mission", lambda: self.mission_raw.upload_mission(raw))
 
     async def start_mission(self) -> None:
         """AUTO.MISSION (MAVSDK sets the Mission flight mode)."""
         async with self._recorded("mission_start"):
-            await self._mission("start mission", self.mission_raw.start_mission)
+            await self._command("start mission", self.mission_raw.start_mission)
 
     async def wait_mission_current(self, seq: int, timeout_s: float = 60.0) -> int:
         """Wait until MISSION_CURRENT is ``seq`` or later (MAVSDK's mission progress)."""
@@ -304,15 +304,6 @@ class VehicleLink:
             timeout_s,
         )
         return int(progress.current)
-
-    async def _mission(self, what: str, call: Callable[[], Any]) -> Any:
-        try:
-            async with asyncio.timeout(self.command_timeout_s):
-                return await call()
-        except TimeoutError:
-            raise DeviceTimeout(f"{what}: no answer within {self.command_timeout_s:g} s") from None
-        except MissionRawError as exc:
-            raise VehicleCommandFailed(f"{what} failed: {exc}") from None
 
     # --- parameters ---------------------------------------------------------------------------
     async def get_param(self, name: str) -> float:

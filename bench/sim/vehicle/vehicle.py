@@ -144,7 +144,7 @@ class SimVehicle:
         self._lock = threading.RLock()
         self.firmware: Firmware = firmware
         self._params = ParamStore(self.model, params, firmware=firmware)
-        #: stock firmware: a CA_ROTOR* change made while armed, waiting for the disarm
+        #: stock firmware: a parameter update that came while armed, waiting for the disarm to reach the allocator
         self.allocation_pending = False
         if controller is not None and firmware == "modified":
             self._params.set("MQ_CTRL_MODE", 1.0 if controller == "adaptive" else 0.0)
@@ -538,18 +538,11 @@ class SimVehicle:
         self.fc.gains = gains_from_params(self._params.view, self.rate_scale, self.fc.gains)
         self.fc.use_hte = int(self._params.view["MPC_USE_HTE"]) == 1
         if self.firmware == "stock" and self.commander.armed:
-            # PX4's allocator reads its parameters only while disarmed (see the module docstring)
-            self.allocation_pending = self.allocation_pending or self._allocation_changed()
+            # PX4's allocator reads its parameters only while disarmed (see the module docstring):
+            # the update waits, and the first allocator run after the disarm takes it
+            self.allocation_pending = True
             return
         self._apply_model()
-
-    def _allocation_changed(self) -> bool:
-        """Whether the parameters give another allocation than the one flown."""
-        try:
-            model = control_model(self.model, self._params.view)
-        except ValueError:
-            return True  # refused when applied, with the warning
-        return model != self.fc.model
 
     def _apply_model(self) -> None:
         """Rebuild the controller's model from the parameters (a bad one keeps the previous)."""
