@@ -37,10 +37,10 @@ class Event:
 
 
 def command_event_name(name: str, args: list[float]) -> str:
-    """The moment a vehicle command marks: grab / drop for the gripper, abort for kill."""
+    """The moment a vehicle command marks: grab / drop for the gripper, abort for kill and terminate."""
     if name == "gripper":
         return "grab" if args and args[0] >= 0.5 else "drop"
-    if name == "kill":
+    if name in ("kill", "terminate"):
         return "abort"
     return name
 

@@ -206,6 +206,12 @@ class LockstepVehicle:
             self._setpoint = None
             self._accepted("emergency stop", self.sim.disarm(force=True))
 
+    async def terminate(self) -> None:
+        """Flight termination: the motors stop, latched (the simulator's MAV_CMD_DO_FLIGHTTERMINATION)."""
+        async with self._recorded("terminate"):
+            self._setpoint = None
+            self._accepted("flight termination", self.sim.terminate())
+
     async def takeoff(self, alt_m: float | None = None, *, tolerance_m: float = 0.2, timeout_s: float = 30.0) -> None:
         """Take off to ``alt_m`` above home (None: MIS_TAKEOFF_ALT) and step until there."""
         target_m = float(alt_m) if alt_m is not None else float(self.sim.get_param("MIS_TAKEOFF_ALT") or 2.5)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import signal
 import tempfile
 import threading
@@ -46,6 +47,8 @@ from bench.trials.spec import TrialSpec, sim_spec_for
 from bench.trials.summary import trial_summary
 from bench.vehicles import load_vehicle
 
+log = logging.getLogger(__name__)
+
 #: the companion's own MAVLink link when it runs here beside a real vehicle (``--arms``)
 DEFAULT_COMPANION_LINK = "udpin://0.0.0.0:14541"
 #: the Dynamixel twin's bus options in the simulated bench (packet timeout ~0.1 s, 5 retries; the
@@ -59,8 +62,10 @@ class TrialControl:
     """Stop a running trial from another thread (the service's cancel and e-stop).
 
     :meth:`abort` lands the vehicle like any safety abort; :meth:`estop` also freezes the arms
-    where they are (the companion moves them no more). Both return at once: the flight's own loop
-    carries them out. Asked before the flight has started, they take effect as soon as it does.
+    where they are (the companion moves them no more), and asked a second time it terminates the
+    flight (:meth:`~bench.devices.vehicle.base.Vehicle.terminate`: MAV_CMD_DO_FLIGHTTERMINATION, the
+    motors stop in the air too). All return at once: the flight's own loop carries them out. Asked
+    before the flight has started, they take effect as soon as it does.
     """
 
     def __init__(self) -> None:
@@ -68,15 +73,46 @@ class TrialControl:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._abort: Callable[[str], None] | None = None
         self._shell: CompanionShell | None = None
+        self._vehicle: Vehicle | None = None
         self._pending: tuple[str, bool] | None = None
+        self._estops = 0
+        self._terminate_pending = False
+        #: the termination task, kept so it is not collected before it ran
+        self._terminating: asyncio.Task[None] | None = None
 
     def abort(self, reason: str) -> None:
         """End the trial early: the vehicle lands (or its motors are cut); ``reason`` is the summary's ``aborted``."""
         self._stop(reason, freeze=False)
 
     def estop(self, reason: str = "e-stop") -> None:
-        """:meth:`abort`, and the arms hold where they are."""
+        """:meth:`abort`, and the arms hold where they are; the second time, the flight is terminated."""
+        with self._lock:
+            self._estops += 1
+            second = self._estops >= 2
         self._stop(reason, freeze=True)
+        if second:
+            self._terminate()
+
+    @property
+    def terminated(self) -> bool:
+        """Whether the flight termination was asked (the e-stop's second time)."""
+        return self._estops >= 2
+
+    def _terminate(self) -> None:
+        with self._lock:
+            if self._loop is None or self._vehicle is None:
+                self._terminate_pending = True
+                return
+            loop = self._loop
+        with contextlib.suppress(RuntimeError):  # the loop has closed: the trial is over already
+            loop.call_soon_threadsafe(self._start_termination)
+
+    def _start_termination(self) -> None:
+        """On the flight's loop: MAV_CMD_DO_FLIGHTTERMINATION, beside whatever the flight guard does."""
+        vehicle = self._vehicle
+        if vehicle is not None and self._terminating is None:
+            self._terminating = asyncio.ensure_future(vehicle.terminate())
+            self._terminating.add_done_callback(_log_failure)
 
     def _stop(self, reason: str, *, freeze: bool) -> None:
         with self._lock:
@@ -91,18 +127,30 @@ class TrialControl:
             loop.call_soon_threadsafe(abort, reason)
 
     def _attach(
-        self, loop: asyncio.AbstractEventLoop, abort: Callable[[str], None], shell: CompanionShell | None
+        self,
+        loop: asyncio.AbstractEventLoop,
+        abort: Callable[[str], None],
+        shell: CompanionShell | None,
+        vehicle: Vehicle | None = None,
     ) -> None:
         with self._lock:
-            self._loop, self._abort, self._shell = loop, abort, shell
+            self._loop, self._abort, self._shell, self._vehicle = loop, abort, shell, vehicle
             pending, self._pending = self._pending, None
+            terminate, self._terminate_pending = self._terminate_pending, False
         if pending is not None:
             reason, freeze = pending
             self._stop(reason, freeze=freeze)
+        if terminate:
+            self._terminate()
 
     def _detach(self) -> None:
         with self._lock:
-            self._loop = self._abort = self._shell = None
+            self._loop = self._abort = self._shell = self._vehicle = None
+
+
+def _log_failure(task: asyncio.Task[None]) -> None:
+    if not task.cancelled() and task.exception() is not None:
+        log.warning("flight termination failed: %s", task.exception())
 
 
 @dataclass
@@ -224,7 +272,7 @@ async def _run(
         sampler = asyncio.create_task(_monitor(monitor, src))
         watch = asyncio.create_task(_watch_link(f, src.vehicle, abort))
         if control is not None:
-            control._attach(loop, abort, src.shell)
+            control._attach(loop, abort, src.shell, src.vehicle)
         elif threading.current_thread() is threading.main_thread():
             with contextlib.suppress(NotImplementedError, RuntimeError):
                 loop.add_signal_handler(signal.SIGINT, abort, "Ctrl-C")

@@ -136,6 +136,11 @@ class Vehicle(Protocol):
         """Cut the motors now (forced disarm, also in the air)."""
         ...
 
+    async def terminate(self) -> None:
+        """Flight termination (MAV_CMD_DO_FLIGHTTERMINATION): the autopilot stops the motors, in the
+        air too, and latches (PX4: until a reboot). The e-stop asked twice."""
+        ...
+
     async def takeoff(self, alt_m: float | None = None, *, tolerance_m: float = 0.2, timeout_s: float = 30.0) -> None:
         """Take off to ``alt_m`` above home (None: MIS_TAKEOFF_ALT) and wait until there."""
         ...

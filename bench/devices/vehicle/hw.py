@@ -222,6 +222,19 @@ class VehicleLink:
                     continue
             raise VehicleCommandFailed("emergency stop: the autopilot did not acknowledge the kill command")
 
+    async def terminate(self) -> None:
+        """Flight termination (MAVSDK ``terminate``: MAV_CMD_DO_FLIGHTTERMINATION, param1 1): the motors
+        stop, latched until the autopilot reboots. Tries three times; never waits long."""
+        async with self._recorded("terminate"):
+            for _ in range(3):
+                try:
+                    async with asyncio.timeout(2.0):
+                        await self.action.terminate()
+                    return
+                except (TimeoutError, MavsdkError):
+                    continue
+            raise VehicleCommandFailed("flight termination: the autopilot did not acknowledge it")
+
     async def takeoff(self, alt_m: float | None = None, *, tolerance_m: float = 0.2, timeout_s: float = 30.0) -> None:
         """Take off (to ``alt_m`` above home, else MIS_TAKEOFF_ALT) and wait until there."""
         target_m = (

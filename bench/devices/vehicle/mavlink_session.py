@@ -328,23 +328,22 @@ class MavlinkSession:
             raise ValueError(f"{message}: rate {rate_hz!r} Hz must be a finite number >= 0 (or None)")
         else:
             interval_us = -1.0 if rate_hz == 0 else 1e6 / rate_hz
+        return self.command(
+            MAV_CMD_SET_MESSAGE_INTERVAL, (float(msg_id), interval_us), timeout_s=timeout_s, retries=retries
+        )
+
+    def command(
+        self, command: int, params: Sequence[float] = (), *, timeout_s: float = ECHO_TIMEOUT_S, retries: int = 2
+    ) -> int | None:
+        """Send COMMAND_LONG ``command`` (``params``: param 1 onwards, the rest 0) to the autopilot,
+        again with the confirmation field counting up (the command protocol's re-send) until its
+        COMMAND_ACK comes; its MAV_RESULT, or None when none came after ``retries`` re-sends."""
+        p = [float(v) for v in params] + [0.0] * (7 - len(params))
         for confirmation in range(retries + 1):
-            self._conn.mav.command_long_send(
-                self.target_system,
-                AUTOPILOT_COMPONENT,
-                MAV_CMD_SET_MESSAGE_INTERVAL,
-                confirmation,
-                float(msg_id),
-                interval_us,
-                0,
-                0,
-                0,
-                0,
-                0,
-            )
+            self._conn.mav.command_long_send(self.target_system, AUTOPILOT_COMPONENT, command, confirmation, *p)
             deadline = self._clock() + timeout_s
             while (ack := self.recv(["COMMAND_ACK"], deadline)) is not None:
-                ours = ack.command == MAV_CMD_SET_MESSAGE_INTERVAL and self._for_us(ack)
+                ours = ack.command == command and self._for_us(ack)
                 if ours and ack.result != MAV_RESULT_IN_PROGRESS:
                     return int(ack.result)
         return None

@@ -53,6 +53,7 @@ COMMAND_NAMES = (
     "gripper",
     "set_param",
     "kill",
+    "terminate",
 )
 OK = "ok"
 #: at most this many /vehicle/state and /vehicle/rotors messages per second

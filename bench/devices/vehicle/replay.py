@@ -272,6 +272,11 @@ class ReplayVehicle:
         with contextlib.suppress(ReplayDivergence, VehicleCommandFailed, DeviceTimeout):
             await self._command("kill")
 
+    async def terminate(self) -> None:
+        """As :meth:`emergency_stop`: compared like any command, never raises."""
+        with contextlib.suppress(ReplayDivergence, VehicleCommandFailed, DeviceTimeout):
+            await self._command("terminate")
+
     async def takeoff(self, alt_m: float | None = None, *, tolerance_m: float = 0.2, timeout_s: float = 30.0) -> None:
         if alt_m is not None:
             self.limits.check_altitude(alt_m)

@@ -101,6 +101,7 @@ class CommandHandler:
             M.MAV_CMD_MISSION_START: self._mission_start,
             M.MAV_CMD_DO_SET_MISSION_CURRENT: self._set_mission_current,
             M.MAV_CMD_NAV_RETURN_TO_LAUNCH: self._return_to_launch,
+            M.MAV_CMD_DO_FLIGHTTERMINATION: self._flight_termination,
         }
 
     def handle(self, cmd: Command, schedule: StreamSchedule, state: Any) -> CommandOutcome:
@@ -156,6 +157,12 @@ class CommandHandler:
 
     def _land(self, cmd: Command, _schedule: StreamSchedule, state: Any) -> CommandOutcome:
         return _from_vehicle(self.vehicle.land())
+
+    def _flight_termination(self, cmd: Command, _schedule: StreamSchedule, state: Any) -> CommandOutcome:
+        # PX4's Commander (VEHICLE_CMD_DO_FLIGHTTERMINATION): param1 > 0.5 terminates an armed vehicle
+        # (NAVIGATION_STATE_TERMINATION: outputs to failsafe, the motors stop); anything else is DENIED
+        engage = math.isfinite(cmd.p(1)) and cmd.p(1) > 0.5
+        return _from_vehicle(self.vehicle.terminate(engage))
 
     def _set_mode(self, cmd: Command, _schedule: StreamSchedule, state: Any) -> CommandOutcome:
         base = _as_int(cmd.p(1))

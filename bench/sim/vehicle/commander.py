@@ -15,6 +15,14 @@ Failsafes, checked at the commander's 100 Hz update while armed and in the air:
 Landing: the vehicle's land detector says ``landed``; after a touchdown the motors go to idle
 and the vehicle disarms after ``COM_DISARM_LAND`` s (<= 0: never).
 
+Flight termination (MAV_CMD_DO_FLIGHTTERMINATION, :meth:`Commander.terminate`): as PX4's Commander
+(``src/modules/commander/Commander.cpp``, ``VEHICLE_CMD_DO_FLIGHTTERMINATION``): param1 > 0.5 on an
+armed vehicle enters NAVIGATION_STATE_TERMINATION, which puts the outputs to their failsafe values
+(a multicopter's motors stop, in the air too); DENIED when disarmed, and param1 <= 0.5 (undoing it)
+is DENIED too. The state latches: nothing arms, takes off or flies again until the simulator is
+restarted (PX4: until a reboot). Unlike PX4, which keeps reporting armed, the twin reports disarmed
+at once, since its motors are stopped either way.
+
 The commander decides *what* to fly; it hands the flight controller a :class:`Target`.
 """
 
@@ -112,6 +120,8 @@ class Commander:
         self.main_mode, self.sub_mode = MAIN_AUTO, SUB_LOITER
         self.flying = False
         self.crashed: str | None = None
+        #: the flight was terminated (MAV_CMD_DO_FLIGHTTERMINATION): motors off, latched until restart
+        self.terminated = False
         #: home: where the vehicle boots, then where it was armed (PX4 sets home at arming)
         self.home_ned_m: Vec3 = home_ned_m
         self._events: deque[tuple[int, str]] = deque(maxlen=EVENT_QUEUE)
@@ -175,6 +185,8 @@ class Commander:
     def arm(self, force: bool = False) -> Reply:
         if self.crashed:
             return self._deny(f"Arming denied: vehicle crashed ({self.crashed})")
+        if self.terminated:
+            return self._deny("Arming denied: flight terminated (restart the vehicle)")
         if self.armed:
             return CommandResult.ACCEPTED, ""
         if not force:
@@ -231,6 +243,17 @@ class Commander:
             yaw_rad=self._yaw,
             climb_max_m_s=self._p["MPC_TKO_SPEED"],
         )
+        return CommandResult.ACCEPTED, ""
+
+    def terminate(self, engage: bool = True) -> Reply:
+        """MAV_CMD_DO_FLIGHTTERMINATION (see the module docstring): motors stopped now, latched."""
+        if not engage:
+            return self._deny("Flight termination cannot be undone")
+        if not self.armed:
+            return self._deny("Flight termination denied: not armed")
+        self.terminated = True
+        self.emit(SEV_EMERGENCY, "Flight termination active: motors stopped")
+        self._disarm("Disarmed: flight termination")
         return CommandResult.ACCEPTED, ""
 
     def land(self) -> Reply:

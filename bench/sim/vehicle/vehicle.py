@@ -233,6 +233,12 @@ class SimVehicle:
             self._sync_commander()
             return self.commander.takeoff(alt_m)
 
+    def terminate(self, engage: bool = True) -> Reply:
+        """MAV_CMD_DO_FLIGHTTERMINATION: the motors stop now, in the air too (:meth:`Commander.terminate`)."""
+        with self._lock:
+            self._sync_commander()
+            return self.commander.terminate(engage)
+
     def land(self) -> Reply:
         """AUTO.LAND: descend at MPC_LAND_SPEED; disarm COM_DISARM_LAND s after touchdown."""
         with self._lock:

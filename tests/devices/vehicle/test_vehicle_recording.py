@@ -162,7 +162,7 @@ def test_outcomes_round_trip_to_the_errors_they_came_from() -> None:
         raise_outcome(outcome(DeviceTimeout("land: no answer within 10 s")))
     with pytest.raises(ValueError, match="unknown vehicle command"):
         command_message("jump")
-    assert len(set(COMMAND_NAMES)) == 10
+    assert len(set(COMMAND_NAMES)) == 11
 
 
 def test_flight_modes_map_to_px4_modes_and_back() -> None:
