@@ -18,7 +18,9 @@ from fastapi import FastAPI
 
 from bench.service.config import ServiceConfig
 from bench.service.devices import Devices
+from bench.service.estop import Estop
 from bench.service.jobs import JobManager
+from bench.service.limits import Limits
 from bench.service.live import LiveHub
 from bench.service.problems import add_problem_handlers
 from bench.service.routers import calibrations, devices, jobs, live, page, params, recordings, trials
@@ -52,6 +54,9 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         await hub.close()
         if job_manager.estop("the service is shutting down"):
             await asyncio.to_thread(job_manager.join, SHUTDOWN_JOIN_S)
+        devices: Devices = app.state.devices
+        for stopper in (devices.vehicle_stopper, devices.arms_stopper):  # an e-stop still on its way out
+            await asyncio.to_thread(stopper.join, 10.0)
         app.state.store.close()
 
 
@@ -70,7 +75,10 @@ def create_app(config: ServiceConfig) -> FastAPI:
     )
     app.state.config, app.state.devices, app.state.store, app.state.hub = config, bench_devices, store, hub
     app.state.jobs = JobManager(store, hub)
+    app.state.estop = Estop(bench_devices, app.state.jobs)
+    app.state.limits = Limits()
     add_problem_handlers(app)
     for router in ROUTERS:
         app.include_router(router)
     return app
+

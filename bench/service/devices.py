@@ -7,16 +7,28 @@ sim       ``sim://`` twin on a pty, per calibration    the simulated bench per t
                                                        per parameter request, its parameters
                                                        kept in ``DATA/sim-vehicle.params``
 hw        ``--stand`` (``serial://``)                  ``--vehicle`` (MAVLink), ``--arms``     ``THR,1000`` +
-                                                       (the companion runs here with them)     ``ESTOP`` to the stand
+                                                       (the companion runs here with them)     ``ESTOP`` to the
+                                                                                               stand; LAND (asked
+                                                                                               twice: flight
+                                                                                               termination) to
+                                                                                               the vehicle; the
+                                                                                               arms held
 replay    ``--recording`` (a stand sweep MCAP)         none: trials are refused                nothing to stop
 ========  ==========================================  ======================================  ==================
+
+The idle e-stop of the vehicle and the arms reaches a device no job holds (flown by another client,
+say): each has one worker thread of its own (:class:`DeviceStopper`) that opens the device, sends the
+stop and closes it, so the e-stop's answer never waits on a link. What the worker last did is in
+``GET /api/devices`` (``estop``).
 """
 
 from __future__ import annotations
 
 import contextlib
+import logging
 import math
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,12 +36,18 @@ from typing import Any
 from bench import project
 from bench.devices.stand.base import Sample, Stand
 from bench.devices.uri import parse
-from bench.errors import UserError
+from bench.errors import BenchError, UserError
 from bench.service.config import ServiceConfig
+
+log = logging.getLogger(__name__)
 
 #: the simulated stand of the ``sim`` backend: 5x faster than real time (``bench calibrate`` runs it at 20x;
 #: the service shares its cores with a simulated flight, and a starved 20x stand trips its own timeouts)
 SIM_STAND = "sim://?seed=1&time_scale=5"
+#: MAV_CMD_NAV_LAND and MAV_CMD_DO_FLIGHTTERMINATION (common.xml)
+MAV_CMD_NAV_LAND, MAV_CMD_DO_FLIGHTTERMINATION = 21, 185
+#: how long the idle vehicle e-stop waits for the vehicle's heartbeat on its link, s
+VEHICLE_WAIT_S = 5.0
 
 
 def default_stand_recording() -> Path:
@@ -48,11 +66,59 @@ class _Open:
     stand_job: int | None = None
 
 
+class DeviceStopper:
+    """One device's idle e-stop on a thread of its own: :meth:`request` returns at once; the worker
+    carries out the strongest stop asked (``"terminate"`` over ``"land"``), then any asked meanwhile.
+
+    ``work(action)`` opens the device, stops it and returns what it did (one line); a
+    :class:`~bench.errors.BenchError` it raises is what it could not do.
+    """
+
+    def __init__(self, name: str, work: Callable[[str], str]) -> None:
+        self.name = name
+        self._work = work
+        self._lock = threading.Lock()
+        self._wanted: str | None = None
+        self._thread: threading.Thread | None = None
+        #: what the worker did last (None: never asked)
+        self.last: str | None = None
+
+    def request(self, action: str) -> None:
+        with self._lock:
+            if self._wanted != "terminate":
+                self._wanted = action
+            if self._thread is None:
+                self._thread = threading.Thread(target=self._run, name=f"{self.name}-estop", daemon=True)
+                self._thread.start()
+
+    def join(self, timeout_s: float) -> None:
+        thread = self._thread
+        if thread is not None:
+            thread.join(timeout_s)
+
+    def _run(self) -> None:
+        while True:
+            with self._lock:
+                action, self._wanted = self._wanted, None
+                if action is None:
+                    self._thread = None
+                    return
+            try:
+                self.last = self._work(action)
+            except BenchError as exc:
+                self.last = f"{action} not sent: {exc}"
+            except Exception as exc:  # the e-stop's worker outlives a driver's bug, and says so
+                log.exception("the %s e-stop failed", self.name)
+                self.last = f"{action} not sent: internal error {type(exc).__name__}"
+
+
 class Devices:
     def __init__(self, config: ServiceConfig) -> None:
         self.config = config
         self._lock = threading.Lock()
         self._open = _Open()
+        self.vehicle_stopper = DeviceStopper("vehicle", self._stop_vehicle)
+        self.arms_stopper = DeviceStopper("arms", self._hold_arms)
         for name in ("stand_url", "vehicle_url", "arms_url"):
             url = getattr(config, name)
             if url is not None:
@@ -119,6 +185,55 @@ class Devices:
             threading.Thread(target=_send_estop, args=(c.stand_url,), daemon=True, name="stand-estop").start()
             return "throttle to minimum and ESTOP sent to the port"
         return "no stand motor is running"
+
+    # --- the vehicle and the arms when no trial holds them ---------------------------------------
+    def vehicle_estop(self, *, terminate: bool) -> str:
+        """The e-stop of a vehicle no trial flies: on hw, LAND (``terminate``: flight termination) sent
+        on the vehicle's link by :attr:`vehicle_stopper`; otherwise there is no vehicle to reach."""
+        c = self.config
+        if c.backend != "hw" or c.vehicle_url is None:
+            return "no trial is flying" if c.backend == "sim" else f"the {c.backend} backend has no vehicle"
+        action = "terminate" if terminate else "land"
+        self.vehicle_stopper.request(action)
+        what = "flight termination (motors stopped)" if terminate else "LAND"
+        return f"{what} being sent to {c.vehicle_url} (no trial is flying; GET /api/devices says how it went)"
+
+    def arms_estop(self) -> str:
+        """The e-stop of arms no trial moves: on hw with ``--arms``, each servo held where it is."""
+        c = self.config
+        if c.backend != "hw" or c.arms_url is None:
+            return "not moving"
+        self.arms_stopper.request("hold")
+        return f"holding: being sent to {c.arms_url} (no trial is running)"
+
+    def _stop_vehicle(self, action: str) -> str:
+        from bench.devices.vehicle.mavlink_session import Identity, MavlinkSession
+
+        url = self.config.vehicle_url
+        assert url is not None
+        # system 255, MAV_COMP_ID_MISSIONPLANNER, MAV_TYPE_GCS: a ground station commanding the vehicle
+        session = MavlinkSession.open(url, Identity(255, 190, 6), timeout_s=VEHICLE_WAIT_S)
+        try:
+            if action == "terminate":
+                result = session.command(MAV_CMD_DO_FLIGHTTERMINATION, (1.0,), retries=4)
+            else:
+                nan = math.nan
+                result = session.command(MAV_CMD_NAV_LAND, (0.0, 0.0, 0.0, nan, nan, nan, nan), retries=4)
+        finally:
+            session.close()
+        name = "flight termination" if action == "terminate" else "LAND"
+        if result is None:
+            return f"{name} sent to {url}: no COMMAND_ACK"
+        return f"{name} sent to {url}: " + ("accepted" if result == 0 else f"refused (MAV_RESULT {result})")
+
+    def _hold_arms(self, _action: str) -> str:
+        from bench.connect import open_arms
+
+        url = self.config.arms_url
+        assert url is not None
+        with open_arms(url) as arms:
+            theta = arms.hold()
+        return "held at " + ", ".join(f"{math.degrees(t):.1f}" for t in theta) + " deg"
 
     # --- probing the idle devices ----------------------------------------------------------------
     def arms_url(self) -> str | None:
@@ -190,6 +305,9 @@ class Devices:
         if vehicle_live is not None and running.get("vehicle") is not None:
             vehicle.update(phase=vehicle_live.get("phase"), landed=vehicle_live.get("landed"))
             arms.update(theta_deg=vehicle_live.get("theta_deg"), faulted=vehicle_live.get("faulted_arms", []))
+        estops = {"vehicle": self.vehicle_stopper.last, "arms": self.arms_stopper.last}
+        if any(estops.values()):
+            vehicle["estop"], arms["estop"] = estops["vehicle"], estops["arms"]
         out = {"backend": c.backend, "stand": stand_state, "vehicle": vehicle, "arms": arms}
         if probe:
             out["probe"] = self.probe(running)

@@ -30,6 +30,13 @@ P409: Responses = {
     409: {"model": Problem, "description": "the device is busy with another job, or the backend lacks it"}
 }
 P422: Responses = {422: {"model": Problem, "description": "the body or a parameter is invalid (the field is named)"}}
+P503: Responses = {
+    503: {
+        "model": Problem,
+        "description": "every slot of this heavy work is taken: try again after Retry-After seconds",
+        "headers": {"Retry-After": {"schema": {"type": "integer"}, "description": "seconds"}},
+    }
+}
 
 
 class HTTPProblem(HTTPException):

@@ -1,4 +1,9 @@
-"""The data folder's recordings (``/api/recordings``): list, download the MCAP or its Rerun ``.rrd``, delete."""
+"""The data folder's recordings (``/api/recordings``): list, download the MCAP or its Rerun ``.rrd``, delete.
+
+The downloads and the conversion are bounded (:mod:`bench.service.limits`): they wait on the event
+loop for a slot of their own and run on threads of their own, never the shared pool's; past the
+bound they are a 503 with ``Retry-After``.
+"""
 
 from __future__ import annotations
 
@@ -9,8 +14,9 @@ from bench.dashboards.rrd_cache import delete_recording as delete_with_rrd
 from bench.dashboards.rrd_cache import ensure_rrd, has_rrd
 from bench.service.auth import Operator, Reader
 from bench.service.dependencies import ConfigDep, JobsDep, RecordingDep
+from bench.service.limits import LimitsDep
 from bench.service.models import RecordingOut
-from bench.service.problems import P401, P404, P409, P422, HTTPProblem
+from bench.service.problems import P401, P404, P409, P422, P503, HTTPProblem
 from bench.telemetry.listing import list_recordings as listed_recordings
 
 router = APIRouter(tags=["recordings"])
@@ -25,24 +31,24 @@ def list_recordings(config: ConfigDep) -> list[RecordingOut]:
 @router.get(
     "/api/recordings/{name}",
     dependencies=[Reader],
-    responses={**P401, **P404, **P422},
+    responses={**P401, **P404, **P422, **P503},
     response_class=FileResponse,
 )
-def download_recording(recording: RecordingDep) -> FileResponse:
+async def download_recording(recording: RecordingDep, limits: LimitsDep) -> FileResponse:
     """The MCAP file."""
-    return FileResponse(recording.path, media_type="application/octet-stream", filename=recording.name)
+    return await limits.downloads.file(recording.path, media_type="application/octet-stream", filename=recording.name)
 
 
 @router.get(
     "/api/recordings/{name}/rrd",
     dependencies=[Reader],
-    responses={**P401, **P404, **P422},
+    responses={**P401, **P404, **P422, **P503},
     response_class=FileResponse,
 )
-def download_rrd(recording: RecordingDep) -> FileResponse:
+async def download_rrd(recording: RecordingDep, limits: LimitsDep) -> FileResponse:
     """The recording in Rerun with the bench's dashboard (``bench replay --save``), made on first asking."""
-    rrd = ensure_rrd(recording.path)
-    return FileResponse(rrd, media_type="application/octet-stream", filename=rrd.name)
+    rrd = await limits.conversions.run(ensure_rrd, recording.path)
+    return await limits.downloads.file(rrd, media_type="application/octet-stream", filename=rrd.name)
 
 
 @router.delete(
