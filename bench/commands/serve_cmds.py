@@ -46,6 +46,7 @@ def serve(
     from bench.service.api import create_app
     from bench.service.config import BACKENDS, ServiceConfig, resolve_token
     from bench.service.devices import default_stand_recording
+    from bench.service.live import UVICORN_WS
 
     check_int("--port", port, ge=1, le=65535)
     if backend not in BACKENDS:
@@ -92,7 +93,7 @@ def serve(
     if app.state.store.interrupted_at_start:
         ids = ", ".join(str(i) for i in app.state.store.interrupted_at_start)
         typer.echo(f"jobs cut short by the last stop, marked interrupted: {ids}", err=True)
-    uvicorn.run(app, host=host, port=port, log_level="warning", ws_ping_interval=20.0)
+    uvicorn.run(app, host=host, port=port, log_level="warning", **UVICORN_WS)
 
 
 def register(app: typer.Typer) -> None:

@@ -6,6 +6,16 @@ offers it to each client's queue of :data:`QUEUE_DEPTH`; a client whose queue is
 not taken a second's worth of messages) is dropped with close code 1013 ("try again later").
 So a slow or stuck client costs the bench nothing and the others nothing. :func:`follow` is one
 WebSocket client's side: its queue's texts out, until it goes, is dropped or the service stops.
+
+Limits: at most :data:`MAX_CLIENTS` follow at once (one more is accepted and closed at once with
+1013, "too many live clients"); a client's messages are read as they come and dropped (the stream
+takes no input), so the protocol's pings and pongs keep flowing and a client that sends is not cut
+off; a message longer than :data:`MAX_MESSAGE_BYTES` closes it (1009), and uvicorn is told the same
+bound (:data:`UVICORN_WS`), so it never buffers more than that of any client.
+
+A section a job filled (its value names the job: ``{"job": ID, ...}``: ``vehicle``, ``stand``) is
+taken out of the state when the job's device is freed (:meth:`LiveHub.job` with None): the stream
+shows no vehicle after the trial ended.
 """
 
 from __future__ import annotations
@@ -25,6 +35,18 @@ from bench.service.store import plain
 RATE_HZ = 20.0
 #: a second of messages: more than that unread and the client is dropped
 QUEUE_DEPTH = int(RATE_HZ)
+#: clients following at once (the operator page is one; the load test of `make bench` runs 50)
+MAX_CLIENTS = 64
+#: the longest message a client may send (the stream takes none: anything is read and dropped)
+MAX_MESSAGE_BYTES = 4096
+#: the WebSocket settings ``bench serve`` gives uvicorn: frames bounded as above (its default is
+#: 16 MiB, buffered whole), a ping every 20 s answered within 20 s
+UVICORN_WS: dict[str, Any] = {
+    "ws_max_size": MAX_MESSAGE_BYTES,
+    "ws_max_queue": 4,
+    "ws_ping_interval": 20.0,
+    "ws_ping_timeout": 20.0,
+}
 
 
 @dataclass(eq=False)
@@ -50,11 +72,15 @@ class LiveHub:
             self._state[section] = value
 
     def job(self, device: str, value: dict[str, Any] | None) -> None:
-        """The job running on ``device`` (None: none)."""
+        """The job running on ``device`` (None: none; the sections that job filled go with it)."""
         with self._lock:
             jobs = dict(self._state["jobs"])
             if value is None:
-                jobs.pop(device, None)
+                ended = jobs.pop(device, None)
+                if ended is not None:
+                    for section, data in list(self._state.items()):
+                        if section != "jobs" and isinstance(data, dict) and data.get("job") == ended.get("id"):
+                            del self._state[section]
             else:
                 jobs[device] = value
             self._state["jobs"] = jobs
@@ -64,7 +90,10 @@ class LiveHub:
             return dict(self._state)
 
     # --- the clients' side (the event loop) ---------------------------------------------------
-    def subscribe(self) -> Client:
+    def subscribe(self) -> Client | None:
+        """A new client's queue, or None when :data:`MAX_CLIENTS` already follow."""
+        if len(self._clients) >= MAX_CLIENTS:
+            return None
         client = Client()
         self._clients.add(client)
         return client
@@ -114,16 +143,44 @@ class LiveHub:
 
 async def follow(hub: LiveHub, ws: WebSocket) -> None:
     """Send the hub's state to the accepted ``ws`` until the client goes, is dropped for being a second
-    behind (close code 1013, "too slow: dropped") or the service stops (1013, "service stopping")."""
+    behind (close code 1013, "too slow: dropped"), sends too long a message (1009) or the service stops
+    (1013, "service stopping"); what the client sends meanwhile is read and dropped."""
     client = hub.subscribe()
+    if client is None:
+        await ws.close(code=1013, reason=f"too many live clients ({MAX_CLIENTS}): try again later")
+        return
+    sender = asyncio.ensure_future(_send(client, ws))
+    reader = asyncio.ensure_future(_read(ws))
     try:
+        await asyncio.wait((sender, reader), return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        hub.unsubscribe(client)
+        for task in (sender, reader):
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError, WebSocketDisconnect, RuntimeError):
+                await task
+
+
+async def _send(client: Client, ws: WebSocket) -> None:
+    with contextlib.suppress(WebSocketDisconnect, RuntimeError):
         while True:
             text = await client.queue.get()
             if text is None:
                 await ws.close(code=1013, reason="too slow: dropped" if client.dropped else "service stopping")
                 return
             await ws.send_text(text)
-    except (WebSocketDisconnect, RuntimeError):
-        pass
-    finally:
-        hub.unsubscribe(client)
+
+
+async def _read(ws: WebSocket) -> None:
+    """Take the client's messages as they come (so its pings and pongs are never stuck behind them)."""
+    with contextlib.suppress(WebSocketDisconnect, RuntimeError):
+        while True:
+            message = await ws.receive()
+            if message["type"] == "websocket.disconnect":
+                return
+            size = len(message.get("bytes") or b"") + len((message.get("text") or "").encode("utf-8", "replace"))
+            if size > MAX_MESSAGE_BYTES:
+                await ws.close(
+                    code=1009, reason=f"message too big: the stream takes none over {MAX_MESSAGE_BYTES} bytes"
+                )
+                return

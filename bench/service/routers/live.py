@@ -5,15 +5,15 @@ from __future__ import annotations
 from fastapi import APIRouter, WebSocket
 
 from bench.service.auth import LiveReader
-from bench.service.dependencies import HubDep
-from bench.service.live import follow
+from bench.service.live import LiveHub, follow
 
 router = APIRouter()
 
 
 @router.websocket("/api/live", dependencies=[LiveReader])
-async def live(ws: WebSocket, hub: HubDep) -> None:
+async def live(ws: WebSocket) -> None:
     """The bench's state at ~20 Hz as JSON: jobs and their progress, the vehicle (rotor thrusts, arm
     angles, position, estimate), the stand. A client a second behind is dropped (close code 1013)."""
+    hub: LiveHub = ws.app.state.hub
     await ws.accept()
     await follow(hub, ws)
