@@ -5,7 +5,10 @@ It builds the service's state (the devices, the job history, the live hub, the j
 (:mod:`.problems`); and includes one router per resource (:mod:`.routers`). Who may call what is
 :mod:`.auth`: read routes are open on loopback, everything that can move a motor or a servo,
 change the vehicle's parameters or delete needs ``Authorization: Bearer TOKEN`` (and so does
-everything beyond loopback); the e-stop needs no token.
+everything beyond loopback, ``/docs`` and ``/openapi.json`` included); the e-stop needs no token.
+In front of it all, :class:`~bench.service.browser.BrowserGuard` checks ``Host`` and ``Origin``.
+The operator page (``/``, ``/static``) is static and open: it holds no data, and what it shows comes
+from the routes above, with the token the operator types into it.
 """
 
 from __future__ import annotations
@@ -15,7 +18,11 @@ import contextlib
 from collections.abc import AsyncIterator
 
 from fastapi import FastAPI
+from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.responses import HTMLResponse, JSONResponse
 
+from bench.service.auth import Reader
+from bench.service.browser import BrowserGuard
 from bench.service.config import ServiceConfig
 from bench.service.devices import Devices
 from bench.service.estop import Estop
@@ -72,6 +79,9 @@ def create_app(config: ServiceConfig) -> FastAPI:
         version="1",
         summary="The morphing-quadrotor test bench over HTTP: stand calibrations, trials, recordings, e-stop.",
         lifespan=lifespan,
+        docs_url=None,
+        redoc_url=None,
+        openapi_url=None,
     )
     app.state.config, app.state.devices, app.state.store, app.state.hub = config, bench_devices, store, hub
     app.state.jobs = JobManager(store, hub)
@@ -80,5 +90,18 @@ def create_app(config: ServiceConfig) -> FastAPI:
     add_problem_handlers(app)
     for router in ROUTERS:
         app.include_router(router)
+    add_docs(app)
+    app.add_middleware(BrowserGuard, config=config)
     return app
 
+
+def add_docs(app: FastAPI) -> None:
+    """``/openapi.json`` and ``/docs`` as read routes: open on loopback, the token beyond it."""
+
+    @app.get("/openapi.json", include_in_schema=False, dependencies=[Reader])
+    async def openapi() -> JSONResponse:
+        return JSONResponse(app.openapi())
+
+    @app.get("/docs", include_in_schema=False, dependencies=[Reader])
+    async def docs() -> HTMLResponse:
+        return get_swagger_ui_html(openapi_url="/openapi.json", title=f"{app.title}: API")

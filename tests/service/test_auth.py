@@ -1,7 +1,7 @@
 """The token checks of :mod:`bench.service.auth`, through a real client: first on a tiny app that uses
 nothing but the dependencies (so each case is the check alone), then on the service itself (every
 operator route refuses without the token on loopback; beyond loopback every documented route does,
-the e-stop excepted; the live WebSocket takes the header or ``?token=``)."""
+the e-stop excepted; the live WebSocket takes the header or the token subprotocol, never ``?token=``)."""
 
 from __future__ import annotations
 
@@ -19,6 +19,7 @@ from bench.service.auth import LiveReader, Operator, Reader, token_matches
 from bench.service.config import ServiceConfig
 from bench.service.problems import add_problem_handlers
 from tests.service.conftest import TOKEN
+from tests.service.test_edges_browser import ws_token_protocol
 
 RIGHT = {"Authorization": f"Bearer {TOKEN}"}
 #: headers that must not pass: none, a wrong token, the token cut or extended, another scheme, no scheme
@@ -116,26 +117,38 @@ def test_beyond_loopback_reading_needs_the_token(host: str) -> None:
         assert client.get("/read", headers=RIGHT).json() == {"read": True}
 
 
-# --- the WebSocket: the header or ?token=, the same comparison --------------------------------
-def ws_refused(client: TestClient, url: str, headers: dict[str, str] | None = None) -> int:
+# --- the WebSocket: the header or the token subprotocol, the same comparison ---------------------
+def ws_refused(
+    client: TestClient, url: str, headers: dict[str, str] | None = None, subprotocols: list[str] | None = None
+) -> int:
     """The close code of a refused WebSocket (it is closed before it is accepted)."""
-    with pytest.raises(WebSocketDisconnect) as closed, client.websocket_connect(url, headers=dict(headers or {})) as ws:
+    with (
+        pytest.raises(WebSocketDisconnect) as closed,
+        client.websocket_connect(url, headers=dict(headers or {}), subprotocols=subprotocols) as ws,
+    ):
         ws.receive_text()
     return closed.value.code
 
 
-def test_beyond_loopback_the_websocket_takes_the_header_or_the_query_token() -> None:
+def test_beyond_loopback_the_websocket_takes_the_header_or_the_token_subprotocol() -> None:
     with TestClient(tiny_app("0.0.0.0")) as client:
         assert ws_refused(client, "/live") == 1008
-        assert ws_refused(client, "/live?token=wrong-token-000") == 1008
-        assert ws_refused(client, f"/live?token={TOKEN[:-1]}") == 1008
-        assert ws_refused(client, "/live?token=%C3%A9t%C3%A9") == 1008  # not ASCII: refused, no crash
+        assert ws_refused(client, "/live", subprotocols=[ws_token_protocol("wrong-token-000")]) == 1008
+        assert ws_refused(client, "/live", subprotocols=[ws_token_protocol(TOKEN[:-1])]) == 1008
+        assert ws_refused(client, "/live", subprotocols=["base64url.bearer.bench.%%%"]) == 1008  # not base64url
         assert ws_refused(client, "/live", headers={"Authorization": "Bearer wrong-token-000"}) == 1008
-        # a wrong bearer header is not rescued by a right query token: the header is the client's word
-        assert ws_refused(client, f"/live?token={TOKEN}", headers={"Authorization": "Bearer wrong-token-000"}) == 1008
-        with client.websocket_connect(f"/live?token={TOKEN}") as ws:
-            assert ws.receive_text() == "hello"
-        with client.websocket_connect("/live", headers=RIGHT) as ws:
+        # a wrong bearer header is not rescued by a right subprotocol: the header is the client's word
+        right_protocol = [ws_token_protocol(TOKEN)]
+        wrong_header = {"Authorization": "Bearer wrong-token-000"}
+        assert ws_refused(client, "/live", headers=wrong_header, subprotocols=right_protocol) == 1008
+        # never in the URL (it ends up in logs and the browser's history)
+        assert ws_refused(client, f"/live?token={TOKEN}") == 1008
+        # a bare token (no scheme) is refused as on HTTP, and the scheme's name is case-insensitive as on HTTP
+        assert ws_refused(client, "/live", headers={"Authorization": TOKEN}) == 1008
+        for scheme in ("Bearer", "bearer", "BEARER"):
+            with client.websocket_connect("/live", headers={"Authorization": f"{scheme} {TOKEN}"}) as ws:
+                assert ws.receive_text() == "hello"
+        with client.websocket_connect("/live", subprotocols=["bench.live.v1", *right_protocol]) as ws:
             assert ws.receive_text() == "hello"
 
 
@@ -179,7 +192,7 @@ def documented_operations(app: FastAPI) -> list[tuple[str, str, bool]]:
 
 def test_the_service_on_loopback_refuses_every_operator_route_without_the_token(tmp_path: Path) -> None:
     app = create_app(ServiceConfig(data=tmp_path, token=TOKEN, backend="replay"))
-    with TestClient(app) as client:
+    with TestClient(app, base_url="http://127.0.0.1") as client:
         for method, path in OPERATOR_ROUTES:
             assert_refused(client.request(method, path, json={}), f"{method} {path}")
             assert_refused(client.request(method, path, json={}, headers={"Authorization": "Basic x"}), path)
@@ -194,7 +207,7 @@ def test_the_service_beyond_loopback_refuses_every_documented_route_but_the_esto
     app = create_app(ServiceConfig(data=tmp_path, host="0.0.0.0", token=TOKEN, backend="replay"))
     operations = documented_operations(app)
     assert len(operations) == 22 - 3  # of the 22 routes, /, /static/{name} and /api/live are not in the schema
-    with TestClient(app) as client:
+    with TestClient(app, base_url="http://192.168.1.20") as client:
         for method, path, secured in operations:
             if (method, path) == ("POST", "/api/estop"):
                 assert not secured
@@ -203,6 +216,6 @@ def test_the_service_beyond_loopback_refuses_every_documented_route_but_the_esto
             assert secured, (method, path)
             assert_refused(client.request(method, path, params={"token": TOKEN}), f"{method} {path}")
         assert client.get("/api/jobs", headers=RIGHT).json() == []
-        assert ws_refused(client, "/api/live") == 1008
-        with client.websocket_connect("/api/live", headers=RIGHT) as ws:
+        assert ws_refused(client, "ws://192.168.1.20/api/live") == 1008
+        with client.websocket_connect("ws://192.168.1.20/api/live", headers=RIGHT) as ws:
             assert '"seq"' in ws.receive_text()

@@ -49,7 +49,11 @@ def _app():
 
 
 ROOT, APP = _app()
-schema = schemathesis.openapi.from_asgi("/openapi.json", APP).exclude(path="/api/sweeps", method="POST")
+#: the service answers only a Host that is its own (DNS rebinding, bench.service.browser): not "testserver"
+HOST = "http://127.0.0.1"
+schema = schemathesis.openapi.from_asgi("/openapi.json", APP, headers={"Host": "127.0.0.1"}).exclude(
+    path="/api/sweeps", method="POST"
+)
 
 
 #: one test per operation (schemathesis's own parametrize gives them one node id, which pytest-xdist
@@ -64,6 +68,6 @@ def test_no_server_error_and_no_schema_violation(operation, monkeypatch) -> None
     @given(case=operation.as_strategy())
     @settings(max_examples=EXAMPLES, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
     def run(case) -> None:
-        case.call_and_validate(headers={"Authorization": f"Bearer {TOKEN}"}, checks=CHECKS)
+        case.call_and_validate(base_url=HOST, headers={"Authorization": f"Bearer {TOKEN}"}, checks=CHECKS)
 
     run()

@@ -14,6 +14,7 @@ from bench.service.api import create_app
 from bench.service.config import ServiceConfig
 from bench.sim.mavlink.param_table import FIRMWARE_PARAMS
 from tests.service.conftest import TOKEN, Service
+from tests.service.test_edges_browser import ws_token_protocol
 
 pytestmark = pytest.mark.slow
 
@@ -75,16 +76,17 @@ def test_the_calibration_store_lists_and_makes_current(service: Service) -> None
 
 def test_beyond_loopback_every_route_and_the_stream_need_the_token(tmp_path) -> None:
     app = create_app(ServiceConfig(data=tmp_path, host="0.0.0.0", token=TOKEN))
-    with TestClient(app) as c:
+    with TestClient(app, base_url="http://192.168.1.20") as c:
         assert c.get("/api/devices").status_code == 401
         assert c.get("/api/jobs").status_code == 401
         assert c.get("/api/devices", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 200
         assert c.post("/api/estop").status_code == 200  # stopping never needs it
-        with pytest.raises(WebSocketDisconnect) as closed, c.websocket_connect("/api/live") as ws:
+        live = "ws://192.168.1.20/api/live"
+        with pytest.raises(WebSocketDisconnect) as closed, c.websocket_connect(live) as ws:
             ws.receive_text()
         assert closed.value.code == 1008
-        with c.websocket_connect(f"/api/live?token={TOKEN}") as ws:
-            assert '"seq"' in ws.receive_text()
+        with c.websocket_connect(live, subprotocols=["bench.live.v1", ws_token_protocol(TOKEN)]) as ws:
+            assert '"seq"' in ws.receive_text() and ws.accepted_subprotocol == "bench.live.v1"
 
 
 def test_a_hover_grid_as_a_job(service: Service) -> None:

@@ -58,10 +58,18 @@ class Plot {
 const thrustPlot = new Plot($("#thrust-plot")), thetaPlot = new Plot($("#theta-plot"));
 let lastVehicleT = null;
 
+// The token never goes in the URL: it travels as a WebSocket subprotocol, "base64url.bearer.bench."
+// and the token in unpadded base64url, offered beside "bench.live.v1" (the one the service selects).
+function tokenProtocol(token) {
+  const b64 = btoa(String.fromCharCode(...new TextEncoder().encode(token)));
+  return "base64url.bearer.bench." + b64.replace(/\+/g, "-").replace(/\//g, "_").replace(/=+$/, "");
+}
+
 function connectLive() {
   const scheme = location.protocol === "https:" ? "wss" : "ws";
-  const token = tokenInput.value ? "?token=" + encodeURIComponent(tokenInput.value) : "";
-  const ws = new WebSocket(`${scheme}://${location.host}/api/live${token}`);
+  const protocols = ["bench.live.v1"];
+  if (tokenInput.value) protocols.push(tokenProtocol(tokenInput.value));
+  const ws = new WebSocket(`${scheme}://${location.host}/api/live`, protocols);
   ws.onopen = () => { $("#link").textContent = "live: connected"; $("#link").className = "pill ok"; };
   ws.onclose = () => {
     $("#link").textContent = "live: reconnecting"; $("#link").className = "pill bad";
