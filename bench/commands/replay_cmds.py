@@ -13,12 +13,15 @@ from typing import Annotated
 
 import typer
 
+from bench.checks import check_int
 from bench.commands.ulog_cmds import PARTIAL_HELP, as_recording
 from bench.dashboards.layout import DASHBOARDS
 from bench.errors import UserError
 
 #: the web viewer's port (Rerun's default); the data's gRPC server takes a free port
 DEFAULT_WEB_PORT = 9090
+#: where it listens: this machine only, unless --web-host says otherwise
+DEFAULT_WEB_HOST = "127.0.0.1"
 
 
 def register(app: typer.Typer) -> None:
@@ -37,6 +40,12 @@ def replay(
     web_port: Annotated[
         int, typer.Option("--web-port", help="Port of the web viewer (with --web).")
     ] = DEFAULT_WEB_PORT,
+    web_host: Annotated[
+        str,
+        typer.Option(
+            "--web-host", help="Address the web viewer listens on (with --web); 0.0.0.0 opens it to the network."
+        ),
+    ] = DEFAULT_WEB_HOST,
     blueprint: Annotated[
         str | None,
         typer.Option("--blueprint", help=f"Dashboard: {' or '.join(DASHBOARDS)} (default: from the topics)."),
@@ -54,6 +63,9 @@ def replay(
     two recordings side by side on one timeline."""
     if save is not None and web:
         raise UserError("--save writes a file without a viewer and --web serves one: give one of them", field="save")
+    if web_host != DEFAULT_WEB_HOST and not web:
+        raise UserError("--web-host goes with --web", field="web-host")
+    check_int("--web-port", web_port, ge=1, le=65535)
     from bench.dashboards.convert import build_replay, save_rrd, serve_web, show_native
 
     started = time.perf_counter()
@@ -74,7 +86,12 @@ def replay(
         save_rrd(result, save)
         typer.echo(f"wrote {save}: {what} in {time.perf_counter() - started:.2f} s")
     elif web:
-        serve_web(result, web_port, on_ready=lambda url: typer.echo(f"serving {what} at {url} (Ctrl-C to stop)"))
+        serve_web(
+            result,
+            web_port,
+            on_ready=lambda url: typer.echo(f"serving {what} at {url} (Ctrl-C to stop)"),
+            host=web_host,
+        )
         typer.echo("stopped", err=True)
     else:
         show_native(result)

@@ -21,9 +21,10 @@ import sys
 import threading
 import urllib.parse
 from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import rerun as rr
 import rerun.blueprint as rrb
@@ -198,34 +199,81 @@ def show_native(replay: Replay) -> None:
     stream.disconnect()
 
 
-#: how long stopping the web viewer waits for the data's server to close, s
+#: how long stopping the web viewer waits for its server to close, and for it to start, s
 DISCONNECT_TIMEOUT_S = 5.0
+START_TIMEOUT_S = 60.0
+#: where the web viewer listens by default: this machine only (the README's "on localhost")
+WEB_HOST = "127.0.0.1"
 
 
-def serve_web(replay: Replay, web_port: int, on_ready: Callable[[str], None] | None = None) -> None:
-    """Serve the data (gRPC, on a free port) and the web viewer (on ``web_port``) on localhost until
-    Ctrl-C; ``on_ready(url)`` once both are up, with the page's URL (the data's address in it)."""
-    stream = new_stream()
-    grpc_url = stream.serve_grpc(grpc_port=_free_port(), default_blueprint=replay.blueprint)
-    write(replay, stream)
-    stream.flush()
-    rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=grpc_url)
-    # our own Ctrl-C handler, set after the viewer's servers started and before the URL is shown: a
-    # Ctrl-C right after the URL is then never lost between the print and the wait
-    stop = threading.Event()
-    main = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGINT, lambda *_: stop.set()) if main else None
+def serve_web(
+    replay: Replay, web_port: int, on_ready: Callable[[str], None] | None = None, *, host: str = WEB_HOST
+) -> None:
+    """Serve the web viewer (on ``web_port``) and the data (gRPC, on a free port) on ``host`` until
+    Ctrl-C; ``on_ready(url)`` once both are up, with the page's URL (the data's address in it).
+
+    The SDK's ``serve_grpc`` and ``serve_web_viewer`` listen on every interface (0.0.0.0), with no
+    way to say otherwise; Rerun's own server (``rerun --serve-web --bind HOST``) takes an address, so
+    the replay is saved to a temporary ``.rrd`` and that server serves it, in its own session (a
+    Ctrl-C is ours to handle, and we stop it).
+    """
+    import subprocess
+    import tempfile
+    import time
+
+    with tempfile.TemporaryDirectory(prefix="bench-web-") as tmp:
+        rrd = save_rrd(replay, Path(tmp) / "replay.rrd")
+        grpc_port = _free_port()
+        log = Path(tmp) / "rerun.log"
+        cmd = [sys.executable, "-m", "rerun", "--serve-web", "--bind", host, "--port", str(grpc_port)]
+        cmd += ["--web-viewer-port", str(web_port), str(rrd)]
+        with open(log, "w") as out:
+            proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+        stop = threading.Event()
+        main = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGINT, lambda *_: stop.set()) if main else None
+        try:
+            reach = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
+            deadline = time.monotonic() + START_TIMEOUT_S
+            while not all(_listening(reach, port) for port in (web_port, grpc_port)):
+                if proc.poll() is not None or time.monotonic() > deadline or stop.is_set():
+                    if stop.is_set():
+                        return
+                    last = (log.read_text(errors="replace").strip().splitlines() or ["no output"])[-1]
+                    raise UserError(
+                        f"the web viewer did not start on {host}:{web_port}: {last[-200:]}", field="web-port"
+                    )
+                time.sleep(0.1)
+            shown = "localhost" if reach == "127.0.0.1" else reach
+            grpc_url = f"rerun+http://{shown}:{grpc_port}/proxy"
+            if on_ready is not None:
+                on_ready(f"http://{shown}:{web_port}/?url={urllib.parse.quote(grpc_url, safe='')}")
+            while not stop.wait(0.5):  # until Ctrl-C
+                if proc.poll() is not None:
+                    raise UserError(f"the web viewer stopped by itself (exit {proc.returncode})", field="web")
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, previous)
+            _stop_group(proc, signal.SIGTERM)  # ``python -m rerun`` runs the viewer's binary as its child
+            try:
+                proc.wait(DISCONNECT_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                _stop_group(proc, signal.SIGKILL)
+                proc.wait(DISCONNECT_TIMEOUT_S)
+
+
+def _stop_group(proc: Any, sig: int) -> None:
+    """Signal the session ``proc`` leads (it and the children it started), if it is still there."""
+    with suppress(ProcessLookupError):
+        os.killpg(proc.pid, sig)
+
+
+def _listening(host: str, port: int) -> bool:
     try:
-        if on_ready is not None:
-            on_ready(f"http://localhost:{web_port}/?url={urllib.parse.quote(grpc_url, safe='')}")
-        while not stop.wait(0.5):  # until Ctrl-C
-            pass
-    finally:
-        if main:
-            signal.signal(signal.SIGINT, previous)
-        closing = threading.Thread(target=stream.disconnect, daemon=True)
-        closing.start()
-        closing.join(DISCONNECT_TIMEOUT_S)  # a viewer that never reads must not keep the command running
+        with socket.create_connection((host, port), timeout=0.2):
+            return True
+    except OSError:
+        return False
 
 
 def _free_port() -> int:
