@@ -425,6 +425,9 @@ CORPUS: list[Case] = [
     C("replay {rec}/hover.mcap {rec}/hover.mcap {rec}/hover.mcap --save x.rrd", "not 3", absent=("x.rrd",)),
     C("replay {rec}/hover.mcap --blueprint nope --save x.rrd", "unknown dashboard", absent=("x.rrd",)),
     C("replay {rec}/hover.mcap --align nope --save x.rrd", "no event 'nope'", absent=("x.rrd",)),
+    C("replay {rec}/hover.mcap --web-host 0.0.0.0 --save x.rrd", "--web-host goes with --web", absent=("x.rrd",)),
+    C("replay {rec}/hover.mcap --web --web-port 70000", "--web-port"),
+    C("replay {rec}/hover.mcap --web --web-port 0", "--web-port"),
     # params
     C("params pull --timeout nan", "--timeout"),
     C("params pull --timeout 0", "--timeout"),

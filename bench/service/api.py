@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
+import sys
 from collections.abc import AsyncIterator
 
 from fastapi import FastAPI
@@ -27,7 +29,7 @@ from bench.service.config import ServiceConfig
 from bench.service.devices import Devices
 from bench.service.estop import Estop
 from bench.service.jobs import JobManager
-from bench.service.limits import Limits
+from bench.service.limits import Limits, bound_the_pool
 from bench.service.live import LiveHub
 from bench.service.problems import add_problem_handlers
 from bench.service.routers import calibrations, devices, jobs, live, page, params, recordings, trials
@@ -35,6 +37,12 @@ from bench.service.store import JobStore
 
 #: how long the shutdown waits for stopped jobs to land and close their recordings, s
 SHUTDOWN_JOIN_S = 30.0
+#: the interpreter's thread switch interval while the service runs, s (Python's default: 5 ms). The
+#: event loop that answers the e-stop shares the interpreter with the job threads (a simulated
+#: autopilot at 1 kHz, the stand) and the sync routes; each time it waits on a socket it must take
+#: the interpreter lock back, and a busy thread gives it up only at the interval, so under load an
+#: HTTP round trip waits some intervals for it: 0.5 ms ones are shorter waits (docs/performance.md)
+SWITCH_INTERVAL_S = 0.0005
 ROUTERS = (
     page.router,
     devices.router,
@@ -54,9 +62,19 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     hub: LiveHub = app.state.hub
     job_manager: JobManager = app.state.jobs
     broadcaster = asyncio.create_task(hub.run())
+    switch_interval_s = sys.getswitchinterval()
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
+    bound_the_pool()
+    # what was made to start (the modules, the app: ~130 000 objects) lives as long as the service:
+    # out of the collector's reach, a full collection no longer stops every thread for 100-300 ms
+    gc.collect()
+    gc.freeze()
     try:
         yield
     finally:
+        gc.unfreeze()
+        sys.setswitchinterval(switch_interval_s)
+        app.state.limits.close()
         broadcaster.cancel()
         await hub.close()
         if job_manager.estop("the service is shutting down"):

@@ -6,19 +6,28 @@ everything else waiting (the e-stop took 9.1 s). Here each kind of heavy work ha
 its own threads, and the waiting is done on the event loop, not in a pool thread:
 
 * :attr:`Limits.conversions` - ``GET /api/recordings/NAME/rrd`` when the ``.rrd`` must be made:
-  :data:`CONVERSIONS` at once, :data:`CONVERSIONS_WAITING` more wait at most :data:`WAIT_S`;
+  :data:`CONVERSIONS` at once, :data:`CONVERSIONS_WAITING` more wait at most :data:`WAIT_S`; the
+  conversion runs in a worker process of its own (:class:`~concurrent.futures.ProcessPoolExecutor`,
+  at a lower priority: :data:`WORKER_NICENESS`), so its seconds of Python never hold the service's
+  interpreter lock, and the CPU goes to the service's own work first;
 * :attr:`Limits.downloads` - the files served (an MCAP, an ``.rrd``, a plot): :data:`DOWNLOADS` at
   once, each slot held until its last byte is sent;
 * :attr:`Limits.probes` - ``GET /api/devices?probe=true`` (it opens every idle device): one at a time.
 
 Beyond that a request is answered 503 at once, with ``Retry-After`` (:class:`Overloaded`), the
-slots of the others untouched. The e-stop and the device status use none of this: they run on the
+slots of the others untouched. And the shared pool itself is cut to :data:`POOL_THREADS`
+(:func:`bound_the_pool`): the sync routes' work is Python, so more threads add no throughput, only
+more threads asking for the interpreter lock each time the event loop wants it back; a sync route
+beyond them waits its turn on the loop. The e-stop and the device status use none of this: they run on the
 event loop and never wait on a thread (:mod:`.estop`).
 """
 
 from __future__ import annotations
 
+import asyncio
+import multiprocessing
 from collections.abc import Callable, Mapping
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
@@ -40,6 +49,8 @@ CONVERSIONS, CONVERSIONS_WAITING = 1, 4
 DOWNLOADS = 8
 #: device probes at once
 PROBES = 1
+#: threads of the pool the sync routes share (anyio's default: 40)
+POOL_THREADS = 2
 #: how long a request waits for a slot before it is told to come back, s
 WAIT_S = 30.0
 RETRY_AFTER_S = 5
@@ -57,8 +68,13 @@ class Overloaded(HTTPProblem):
 class Slots:
     """``slots`` of one kind of work at once on threads of its own, ``waiting`` more queued on the loop."""
 
-    def __init__(self, what: str, slots: int, waiting: int = 0, wait_s: float = WAIT_S) -> None:
+    def __init__(
+        self, what: str, slots: int, waiting: int = 0, wait_s: float = WAIT_S, *, processes: bool = False
+    ) -> None:
         self.what = what
+        #: run the work in worker processes (started on first use) instead of threads
+        self.processes = processes
+        self._pool: ProcessPoolExecutor | None = None
         self.wait_s = wait_s
         self.max_waiting = waiting
         self.slots = slots
@@ -91,12 +107,25 @@ class Slots:
         self._slots.release()
 
     async def run(self, fn: Callable[..., T], *args: Any) -> T:
-        """``fn(*args)`` on a thread of this kind's own, once a slot is free."""
+        """``fn(*args)`` on a thread (or in a worker process) of this kind's own, once a slot is free."""
         await self.acquire()
         try:
+            if self.processes:
+                if self._pool is None:
+                    spawn = multiprocessing.get_context("spawn")  # no copy of the service's threads and locks
+                    self._pool = ProcessPoolExecutor(
+                        max_workers=self.slots, mp_context=spawn, initializer=_background_priority
+                    )
+                return await asyncio.get_running_loop().run_in_executor(self._pool, fn, *args)
             return await anyio.to_thread.run_sync(fn, *args, limiter=self._threads)
         finally:
             self.release()
+
+    def close(self) -> None:
+        """Stop the worker processes (at shutdown)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
 
     async def file(
         self,
@@ -110,6 +139,19 @@ class Slots:
         """``path`` as a response that holds one of these slots until it has been sent."""
         await self.acquire()
         return _SlotFile(self, path, media_type=media_type, filename=filename, headers=headers, background=background)
+
+
+#: the worker processes' niceness: heavy reads give the CPU up to the service's own work (the job
+#: threads, the e-stop) whenever both want it
+WORKER_NICENESS = 10
+
+
+def _background_priority() -> None:
+    import contextlib
+    import os
+
+    with contextlib.suppress(OSError, AttributeError):
+        os.nice(WORKER_NICENESS)
 
 
 class _SlotFile(FileResponse):
@@ -134,9 +176,18 @@ class Limits:
     """The service's bounds (one per app, on ``app.state.limits``)."""
 
     def __init__(self) -> None:
-        self.conversions = Slots("conversions to .rrd", CONVERSIONS, CONVERSIONS_WAITING)
+        self.conversions = Slots("conversions to .rrd", CONVERSIONS, CONVERSIONS_WAITING, processes=True)
         self.downloads = Slots("downloads", DOWNLOADS, DOWNLOADS)
         self.probes = Slots("device probes", PROBES)
+
+    def close(self) -> None:
+        self.conversions.close()
+
+
+def bound_the_pool() -> None:
+    """Cut the event loop's default thread pool (where every sync route runs) to :data:`POOL_THREADS`;
+    called in the app's lifespan, on the loop that serves it."""
+    anyio.to_thread.current_default_thread_limiter().total_tokens = POOL_THREADS
 
 
 async def get_limits(conn: HTTPConnection) -> Limits:
