@@ -91,7 +91,14 @@ def test_a_calibration_and_a_hover_to_completion_followed_live(service: Service,
 
     other = threading.Thread(target=follow)
     other.start()
-    seen = service.live(lambda m: "vehicle" not in m["jobs"] and "stand" not in m["jobs"] and m.get("vehicle"))
+    flew: list[bool] = []
+
+    def both_ended(m: dict[str, Any]) -> bool:  # after the trial was seen flying
+        flew.append(bool(m.get("vehicle")))
+        return any(flew) and "vehicle" not in m["jobs"] and "stand" not in m["jobs"]
+
+    seen = service.live(both_ended)
+    assert "vehicle" not in seen[-1] and "stand" not in seen[-1]  # the ended jobs' sections went with them
     other.join(30)
     assert len(second_client) == 40
     vehicle = [m["vehicle"] for m in seen if m.get("vehicle") and m["vehicle"]["job"] == trial_id]
