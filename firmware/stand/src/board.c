@@ -165,10 +165,17 @@ void uart_write(const char *s, uint8_t n) {
 }
 
 /* ---------------------------------------------------------------- ESC (Timer1) */
+static volatile uint16_t esc_ocr;
+
+/* a new width is loaded at TOP, so every frame carries one whole pulse of one width. (The
+ * AVR's fast PWM double-buffers OCR1A the same way; doing it here does not depend on that, and
+ * simavr, which writes OCR1A at once, would otherwise stretch a pulse cut mid-way to 3.5 ms.) */
+ISR(TIMER1_OVF_vect) { OCR1A = esc_ocr; }
+
 void esc_set_us(uint16_t us) {
-    /* fast PWM (mode 14, TOP = ICR1): the pin is high for OCR1A + 1 ticks of 0.5 us; OCR1A is
-     * double-buffered, so a new width starts with the next frame (at most 2.5 ms later) */
-    OCR1A = (uint16_t)(us * 2U - 1U);
+    /* fast PWM (mode 14, TOP = ICR1): the pin is high for OCR1A + 1 ticks of 0.5 us, from the
+     * next frame on (at most 2.5 ms later) */
+    esc_ocr = (uint16_t)(us * 2U - 1U);
 }
 
 /* ---------------------------------------------------------------- HX711 pair */
@@ -297,6 +304,8 @@ void board_init(void) {
     /* ESC first: the timer drives 1000 us before the pin becomes an output */
     ICR1 = ESC_FRAME_US * 2U - 1U;
     esc_set_us(THR_MIN_US);
+    OCR1A = esc_ocr;
+    TIMSK1 = _BV(TOIE1);
     TCCR1A = _BV(COM1A1) | _BV(WGM11);
     TCCR1B = _BV(WGM13) | _BV(WGM12) | _BV(CS11); /* /8: 0.5 us */
     DDRB |= _BV(5);

@@ -34,7 +34,7 @@
 #define ESC_FRAME_US 2500
 
 /* § Host -> stand commands, STREAM and WDT ranges */
-#define STREAM_MAX_HZ 1000
+#define STREAM_MAX_HZ 500 /* what this AVR sends without a gap (docs/stand-protocol.md, Bandwidth) */
 #define WDT_MIN_MS 50
 #define WDT_MAX_MS 10000
 #define WDT_DEFAULT_MS 1000
