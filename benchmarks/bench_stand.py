@@ -1,8 +1,8 @@
-"""Thrust-stand driver at 1 kHz: 60 000 samples (60 s, in real time) through the driver, and a naive
+"""Thrust-stand driver at the protocol's top rate (500 Hz): 60 s in real time through the driver, and a naive
 ``readline()``-per-sample loop on the same simulated stand, side by side.
 
 The simulated stand runs in its own process (as the stand's microcontroller would) with its
-clock at real time (``time_scale`` 1), streaming 1000 samples per second over a pty. The
+clock at real time (``time_scale`` 1), streaming 500 samples per second over a pty. The
 driver path is :class:`bench.devices.stand.hw.SerialStand` (a reader thread reading in chunks,
 limit checks, slew, keepalives, the bounded queue) consumed with ``next_sample()``; the baseline
 reads the same port with ``serial.Serial.readline()`` and parses each line. Drops are gaps in the
@@ -30,7 +30,7 @@ from bench.devices.stand.base import Sample
 from bench.devices.stand.hw import SerialStand
 from benchmarks.report import md_table, write_section
 
-RATE_HZ = 1000
+RATE_HZ = p.MAX_STREAM_HZ  # the protocol's top rate (500 Hz since the firmware, docs/stand-protocol.md)
 
 
 @dataclass
@@ -114,7 +114,7 @@ def driver_run(port: str, n: int) -> Run:
 
 def naive_run(port: str, n: int) -> Run:
     """One ``readline()`` per line, parse, count gaps: what a first script would do."""
-    with serial.Serial(port, 921600, timeout=1.0) as ser:
+    with serial.Serial(port, p.BAUD, timeout=1.0) as ser:
         ser.reset_input_buffer()
         ser.write(p.encode_command("STREAM", RATE_HZ))
         got, drops, corrupt, disorder = 0, 0, 0, 0
@@ -187,7 +187,7 @@ def main(seconds: float = 60.0, write: bool = True) -> list[Run]:
     print(f"parse one sample line: {parse_us:.1f} us")
     body = f"""The simulated stand in its own process streams {RATE_HZ} samples/s in real time (sim clock =
 wall clock, `time_scale` 1) over a pty; {n:,} samples ({seconds:g} s) go through each path, one after
-the other, on the same stand. Target: no drops over 60 s at 1 kHz.
+the other, on the same stand. Target: no drops over 60 s at {RATE_HZ} Hz.
 
 {table}
 
@@ -199,12 +199,12 @@ Drops are gaps in the stand's sequence numbers (including lines the stand droppe
 transmit buffer was full while the host was not reading). Host CPU counts every thread of the
 benchmark process (the driver's reader thread included), not the simulated stand's process.
 Parsing one sample line (CRC-8 in Python, 11 fields) costs {parse_us:.1f} us. A pty does not limit
-the byte rate; on a real 921600-baud link a 1 kHz stream uses 73 % of the line (worst case 88 %,
+the byte rate; on the real 1 Mbaud link a 500 Hz stream uses 34 % of the line (worst case 41 %,
 see docs/stand-protocol.md).
 
 `python -m benchmarks.bench_stand` reproduces this (about {2 * seconds + 10:.0f} s)."""
     if write:
-        write_section("stand", "Thrust stand driver: 1 kHz streaming", body)
+        write_section("stand", f"Thrust stand driver: {RATE_HZ} Hz streaming", body)
     return runs
 
 

@@ -1,6 +1,6 @@
 """The bench's one connection-string grammar, as MAVSDK's ``udpin://`` or cflib's ``radio://``.
 
-    serial:///dev/ttyUSB0?baud=921600        a serial port: the hardware, or a simulated twin's pty
+    serial:///dev/ttyUSB0?baud=1000000        a serial port: the hardware, or a simulated twin's pty
     udpin://0.0.0.0:14540                    MAVLink over UDP: listen on HOST:PORT, answer the sender
     udpout://127.0.0.1:14550                 MAVLink over UDP: send to HOST:PORT
     tcp://127.0.0.1:5760                     MAVLink over TCP: connect to HOST:PORT

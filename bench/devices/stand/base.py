@@ -44,6 +44,11 @@ class Sample:
         return self.t_us * 1e-6
 
     @property
+    def load_fresh(self) -> bool:
+        """The thrust and torque hold a new load-cell conversion (not the previous sample's)."""
+        return bool(self.flags & 0x10)  # protocol.FLAG_LOAD_FRESH
+
+    @property
     def electrical_power_w(self) -> float:
         """Electrical power into the ESC, V * I."""
         return self.voltage_v * self.current_a
@@ -189,7 +194,7 @@ class Stand(Protocol):
         """The stand cuts the motor when the host sends nothing for ``period_s`` (stand time)."""
 
     def start_stream(self, rate_hz: int) -> None:
-        """Start streaming samples at ``rate_hz`` (1..1000)."""
+        """Start streaming samples at ``rate_hz`` (1..500, ``protocol.MAX_STREAM_HZ``)."""
 
     def stop_stream(self) -> None:
         """Stop streaming (the throttle goes to the minimum first)."""

@@ -3,7 +3,7 @@
 ::
 
     with SerialStand("/dev/ttyACM0", limits=SafetyLimits(current_a_max=40)) as stand:
-        stand.start_stream(1000)
+        stand.start_stream(500)
         stand.arm()
         stand.set_throttle(1400, "step 1")      # reached at the slew limit, on stand time
         s = stand.next_sample()                 # SafetyTrip / LinkLost arrive in-band
@@ -41,7 +41,7 @@ from bench.devices.stand.base import (
 )
 from bench.errors import DeviceError, DeviceTimeout, LinkLost, SafetyTrip, SpecError
 
-DEFAULT_BAUD = 921600
+DEFAULT_BAUD = p.BAUD  # docs/stand-protocol.md § Framing: 1 000 000, exact on a 16 MHz AVR
 #: the slew sends a new throttle at most this often, s of stand time
 SLEW_PERIOD_S = 0.02
 #: the stand's own limits are the host's widened by this fraction (the host trips first)

@@ -1,6 +1,6 @@
 """``open_stand(connection_string)``: the stand's own backends, chosen by connection string.
 
-    serial:///dev/ttyACM0?baud=921600        the pyserial driver on a real stand (or a twin's pty)
+    serial:///dev/ttyACM0?baud=1000000        the pyserial driver on a real stand (or a twin's pty)
     replay://recordings/stand_sweep.mcap     play a recording back (``?strict=1``: stop at the first divergence)
 
 ``sim://`` (start the simulated stand first) is the rig's job: :func:`bench.connect.open_stand`.

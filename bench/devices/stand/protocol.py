@@ -5,7 +5,7 @@ two hex digits of CRC-8/SMBUS (polynomial 0x07, init 0) over the bytes of ``body
 specification, with the command table and the bandwidth budget, is ``docs/stand-protocol.md``.
 
 Host -> stand: ``ID``, ``PING``, ``THR,<us>``, ``TARE``, ``STREAM,<hz>``, ``LIM,<name>,<value>``,
-``WDT,<ms>``, ``ESTOP``, ``CLR``, ``STAT``.
+``WDT,<ms>``, ``ESTOP``, ``CLR``, ``STAT``, ``CAL,<channel>,<reference>``.
 Stand -> host: ``OK,<CMD>[,...]``, ``ERR,<CMD>,<code>,<text>``, ``EV,<t_us>,<kind>[,...]``, and
 the sample ``S,<seq>,<t_us>,<throttle_us>,<thrust_n>,<torque_n_m>,<voltage_v>,<current_a>,
 <rpm>,<temp_c>,<flags hex>``.
@@ -17,6 +17,7 @@ count and skip.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 
 from bench.devices.stand.base import Sample
@@ -24,14 +25,22 @@ from bench.devices.stand.base import Sample
 PROTOCOL_VERSION = 1
 #: longest line either side sends or accepts, bytes including the terminator
 MAX_LINE_BYTES = 128
-#: sample-rate bounds of ``STREAM`` (0 stops the stream)
-MAX_STREAM_HZ = 1000
+#: sample-rate bounds of ``STREAM`` (0 stops the stream): what the stand's 16 MHz AVR sends without a gap
+MAX_STREAM_HZ = 500
+#: the serial line's rate: 16 MHz / (8 (1 + 1)) with U2X divides it exactly (921600 would be 8.5 % off)
+BAUD = 1_000_000
 
 # flag bits of the sample line's last field
 FLAG_RUNNING = 0x01  # ESC output above the minimum
 FLAG_ESTOP = 0x02  # e-stop latched (send CLR)
 FLAG_FAULT = 0x04  # a stand-side safety limit tripped and is latched
 FLAG_WATCHDOG = 0x08  # the watchdog cut the motor and is latched
+# freshness bits (samples only): the reading holds a new measurement since the previous sample;
+# clear, it repeats the last one (the HX711s convert at 80 SPS, the tach counts edges, the NTC 10 Hz)
+FLAG_LOAD_FRESH = 0x10  # thrust and torque (both load cells, converted together)
+FLAG_RPM_FRESH = 0x20
+FLAG_TEMP_FRESH = 0x40
+FLAGS_FRESH = FLAG_LOAD_FRESH | FLAG_RPM_FRESH | FLAG_TEMP_FRESH
 
 # error codes of ``ERR`` replies
 ERR_CHECKSUM = 1
@@ -60,7 +69,24 @@ LIMIT_NAMES = {
     "THR_MAX": "throttle_us_max",
 }
 
-COMMANDS = ("ID", "PING", "THR", "TARE", "STREAM", "LIM", "WDT", "ESTOP", "CLR", "STAT")
+#: the stand's own hard range of each ``LIM`` (lower, upper, lower inclusive): the host's ceilings
+#: (``LIMIT_RANGES``) widened by its 10 % margin; a value outside is refused (code 4). At boot each
+#: limit sits at the end of its range that guards most (VOLT_MIN at its floor, the rest at the top).
+STAND_LIMIT_RANGES: dict[str, tuple[float, float, bool]] = {
+    "CUR_MAX": (0.0, 60.5, False),
+    "VOLT_MIN": (13.5, 29.7, True),
+    "VOLT_MAX": (13.5, 29.7, False),
+    "THRUST_MAX": (0.0, 33.0, False),
+    "RPM_MAX": (0.0, 44550.0, False),
+    "TEMP_MAX": (0.0, 132.0, False),
+    "THR_MAX": (1000.0, 2000.0, False),
+}
+STAND_LIMIT_BOOT = {name: (lo if name == "VOLT_MIN" else hi) for name, (lo, hi, _) in STAND_LIMIT_RANGES.items()}
+
+#: ``CAL,<channel>,<reference>``: the channels and the largest reference of each (its unit)
+CAL_CHANNELS = {"THRUST": 100.0, "TORQUE": 5.0, "VOLT": 60.0, "CUR": 100.0, "CUR_ZERO": 0.0}
+
+COMMANDS = ("ID", "PING", "THR", "TARE", "STREAM", "LIM", "WDT", "ESTOP", "CLR", "STAT", "CAL")
 
 
 class LineError(ValueError):
@@ -224,6 +250,32 @@ def parse_command(line: bytes) -> Command:
     if not parts[0]:
         raise LineError("empty command")
     return Command(parts[0], tuple(parts[1:]))
+
+
+_INT = re.compile(rb"[+-]?[0-9]{1,9}")
+_REAL = re.compile(rb"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
+
+
+def parse_int_field(text: str) -> int:
+    """A command's integer field, as strictly as the firmware reads it (``ValueError`` if not)."""
+    if not _INT.fullmatch(text.encode("ascii")):
+        raise ValueError(f"not an integer: {text[:16]!r}")
+    return int(text)
+
+
+def parse_real_field(text: str) -> float:
+    """A command's decimal field (``[+-]d[.d][e[+-]d]``, finite), as the firmware reads it."""
+    if not _REAL.fullmatch(text.encode("ascii")):
+        raise ValueError(f"not a decimal number: {text[:16]!r}")
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError("not finite")
+    return value
+
+
+def printable(body: bytes) -> bool:
+    """Whether a line's body is printable ASCII (§ Framing); the stand answers others ``ERR,?,1``."""
+    return all(0x20 <= b <= 0x7E for b in body)
 
 
 def encode_command(name: str, *args: object) -> bytes:

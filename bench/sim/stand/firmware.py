@@ -8,12 +8,11 @@ runs the watchdog and the limits on each sample.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from bench.devices.stand import protocol as p
-from bench.devices.stand.base import THROTTLE_MAX_US, THROTTLE_MIN_US
+from bench.devices.stand.base import THROTTLE_MIN_US
 from bench.sim.stand.physics import StandPhysics
 
 #: the reading each stand-side limit watches
@@ -40,17 +39,11 @@ class Firmware:
     estop: bool = False
     fault: bool = False
     watchdog: bool = False
-    limits: dict[str, float] = field(
-        default_factory=lambda: {
-            "CUR_MAX": 60.0,
-            "VOLT_MIN": 0.0,
-            "VOLT_MAX": 30.0,
-            "THRUST_MAX": 40.0,
-            "RPM_MAX": 40000.0,
-            "TEMP_MAX": 120.0,
-            "THR_MAX": float(THROTTLE_MAX_US),
-        }
-    )
+    #: at boot every limit at its guarding end of the stand's hard range (§ Host -> stand commands)
+    limits: dict[str, float] = field(default_factory=lambda: dict(p.STAND_LIMIT_BOOT))
+    #: CAL's corrections per channel: reading = (measured - offset) * gain (the board keeps them in EEPROM)
+    cal_gain: dict[str, float] = field(default_factory=lambda: {"THRUST": 1.0, "TORQUE": 1.0, "VOLT": 1.0, "CUR": 1.0})
+    cal_cur_offset_a: float = 0.0
     #: stand time at which each ESTOP command arrived
     estop_times_s: list[float] = field(default_factory=list)
 
@@ -66,6 +59,38 @@ class Firmware:
             | (p.FLAG_FAULT if self.fault else 0)
             | (p.FLAG_WATCHDOG if self.watchdog else 0)
         )
+
+    def calibrated(self, v: Mapping[str, float]) -> dict[str, float]:
+        """The readings ``v`` with the CAL corrections applied."""
+        g = self.cal_gain
+        out = dict(v)
+        out["thrust_n"] = v["thrust_n"] * g["THRUST"]
+        out["torque_n_m"] = v["torque_n_m"] * g["TORQUE"]
+        out["voltage_v"] = v["voltage_v"] * g["VOLT"]
+        out["current_a"] = (v["current_a"] - self.cal_cur_offset_a) * g["CUR"]
+        return out
+
+    def calibrate(self, channel: str, ref: float, physics: StandPhysics) -> bytes:
+        """``CAL,<channel>,<reference>``: the correction that makes the reading now equal ``ref``."""
+        if channel not in p.CAL_CHANNELS:
+            return p.encode_err("CAL", p.ERR_ARGS)
+        now = self.calibrated(physics.read(self.throttle_us))
+        reading = {"THRUST": "thrust_n", "TORQUE": "torque_n_m", "VOLT": "voltage_v", "CUR": "current_a"}
+        if channel in ("THRUST", "TORQUE") and (self.throttle_us > THROTTLE_MIN_US or physics.thrust_n > 0.05):
+            return p.encode_err("CAL", p.ERR_BUSY)
+        if channel == "CUR_ZERO":
+            if ref != 0.0:
+                return p.encode_err("CAL", p.ERR_RANGE)
+            if self.throttle_us > THROTTLE_MIN_US:
+                return p.encode_err("CAL", p.ERR_BUSY)
+            self.cal_cur_offset_a += now["current_a"] / self.cal_gain["CUR"]
+            return p.encode_ok("CAL", channel, f"{self.cal_cur_offset_a:.6e}")
+        value = now[reading[channel]]
+        least = {"THRUST": 0.1, "TORQUE": 0.002, "VOLT": 1.0, "CUR": 0.1}[channel]
+        if not 0.0 < ref <= p.CAL_CHANNELS[channel] or abs(value) < least:
+            return p.encode_err("CAL", p.ERR_RANGE)  # no reference, or nothing to measure it on
+        self.cal_gain[channel] *= ref / value
+        return p.encode_ok("CAL", channel, f"{self.cal_gain[channel]:.6e}")
 
     def cut(self) -> None:
         """ESC output to the minimum (motor off)."""
@@ -120,7 +145,7 @@ class Firmware:
                 self.estop = self.fault = self.watchdog = False
                 return p.encode_ok("CLR")
             if name == "THR" and len(args) == 1:
-                value = int(args[0])
+                value = p.parse_int_field(args[0])
                 if self.latched and value != THROTTLE_MIN_US:
                     return p.encode_err("THR", p.ERR_LATCHED)
                 if not THROTTLE_MIN_US <= value <= self.limits["THR_MAX"]:
@@ -133,7 +158,7 @@ class Firmware:
                 thrust_off, torque_off = physics.tare()
                 return p.encode_ok("TARE", f"{thrust_off:.4f}", f"{torque_off:.5f}")
             if name == "STREAM" and len(args) == 1:
-                rate = int(args[0])
+                rate = p.parse_int_field(args[0])
                 if not 0 <= rate <= p.MAX_STREAM_HZ:
                     return p.encode_err("STREAM", p.ERR_RANGE)
                 if rate == 0:
@@ -141,19 +166,22 @@ class Firmware:
                 self.rate_hz = rate
                 return p.encode_ok("STREAM", rate)
             if name == "WDT" and len(args) == 1:
-                ms = int(args[0])
+                ms = p.parse_int_field(args[0])
                 if not 50 <= ms <= 10000:
                     return p.encode_err("WDT", p.ERR_RANGE)
                 self.watchdog_s = ms / 1000.0
                 return p.encode_ok("WDT", ms)
             if name == "LIM" and len(args) == 2:
-                limit = float(args[1])
-                if args[0] not in self.limits or not math.isfinite(limit):
+                if args[0] not in self.limits:
                     return p.encode_err("LIM", p.ERR_ARGS)
-                if args[0] == "THR_MAX" and not THROTTLE_MIN_US < limit <= THROTTLE_MAX_US:
+                limit = p.parse_real_field(args[1])
+                lo, hi, lo_inclusive = p.STAND_LIMIT_RANGES[args[0]]
+                if not ((limit >= lo) if lo_inclusive else (limit > lo)) or limit > hi:
                     return p.encode_err("LIM", p.ERR_RANGE)
                 self.limits[args[0]] = limit
                 return p.encode_ok("LIM", args[0], args[1])
+            if name == "CAL" and len(args) == 2:
+                return self.calibrate(args[0], p.parse_real_field(args[1]), physics)
         except ValueError:
             return p.encode_err(name, p.ERR_ARGS)
         if name in p.COMMANDS:

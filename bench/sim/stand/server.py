@@ -9,7 +9,7 @@
 
 :class:`SimStand` serves the stand protocol on the master side of a pty from its own thread: it
 steps the :mod:`~bench.sim.stand.physics`, lets the :mod:`~bench.sim.stand.firmware` answer
-commands and watch each sample, streams the samples at 1..1000 Hz, and applies the line faults
+commands and watch each sample, streams the samples at 1..500 Hz, and applies the line faults
 of :mod:`~bench.sim.stand.faults` (corrupt / dropped / garbage lines, a hang, an unplugged
 cable). The sim's clock runs ``time_scale`` times faster than wall time (slower when the machine
 starves its thread: it never bursts to catch up); every timestamp it sends is sim time.
@@ -69,6 +69,7 @@ class SimStand:
         self.port_path, self.link_path = self._pty.port_path, self._pty.link_path
         self._out = bytearray()
         self._in = bytearray()
+        self._discarding = False  # inside an over-long line, until its '\n'
         self._lock = threading.Lock()  # guards fw + physics against inject()/stats readers
         self._stop = threading.Event()
         self._closed = False
@@ -190,7 +191,7 @@ class SimStand:
         ph.step(dt, fw.throttle_us)
         if ph.active_faults("unplug", fw.throttle_us):
             raise _Unplugged
-        values = ph.read(fw.throttle_us)
+        values = fw.calibrated(ph.read(fw.throttle_us))
         t_us = round(ph.t_s * 1e6)
         for kind, fields in fw.supervise(ph.t_s, values):
             self._event(t_us, kind, *fields)
@@ -206,7 +207,7 @@ class SimStand:
             values["current_a"],
             round(values["rpm"]),
             values["motor_temp_c"],
-            fw.flags,
+            fw.flags | p.FLAGS_FRESH,  # every reading is measured anew for every sample here
         )
         fw.seq = (fw.seq + 1) % 2**32
         if self._hung() or self._chance("drop"):
@@ -232,21 +233,32 @@ class SimStand:
 
     # --- commands ------------------------------------------------------------------------
     def _handle_input(self) -> None:
+        """Split the input into lines as the firmware does: an over-long line (more than
+        ``MAX_LINE_BYTES`` before its ``\n``, a ``\r`` aside) is discarded up to its ``\n`` and
+        answered once, ``ERR,?,1,line too long``."""
         while True:
             end = self._in.find(b"\n")
             if end < 0:
-                if len(self._in) > p.MAX_LINE_BYTES:
-                    self._in.clear()
-                    self._out += p.encode_err("?", p.ERR_CHECKSUM, "line too long")
+                if len(self._in) > p.MAX_LINE_BYTES:  # keep one byte more than a line may hold
+                    self._discarding = True
+                    del self._in[: len(self._in) - 1]
                 return
             line = bytes(self._in[:end])
             del self._in[: end + 1]
+            if line.endswith(b"\r"):
+                line = line[:-1]
+            if self._discarding or len(line) >= p.MAX_LINE_BYTES:
+                self._discarding = False
+                self._out += p.encode_err("?", p.ERR_CHECKSUM, "line too long")
+                continue
             with self._lock:
                 self._out += self._command(line)
 
     def _command(self, line: bytes) -> bytes:
         try:
             cmd = p.parse_command(line)
+            if not p.printable(line):
+                raise p.LineError("not printable")
         except p.LineError:
             return p.encode_err("?", p.ERR_CHECKSUM, "checksum")
         self.commands[cmd.name] = self.commands.get(cmd.name, 0) + 1

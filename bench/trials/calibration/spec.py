@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from bench.devices.stand.base import LIMIT_RANGES, THROTTLE_MAX_US, THROTTLE_MIN_US, SafetyLimits
+from bench.devices.stand.protocol import MAX_STREAM_HZ
 from bench.errors import SpecError
 from bench.tomlspec import SpecTable, read_toml
 
@@ -207,7 +208,7 @@ def parse_sweep_spec(doc: dict[str, Any], source_text: str = "") -> SweepSpec:
     _throttle_ok(cooldown_throttle, "timing.cooldown_throttle_us", limits)
     spec = SweepSpec(
         name=name,
-        rate_hz=stream.integer("rate_hz", 200, ge=1, le=1000),
+        rate_hz=stream.integer("rate_hz", 200, ge=1, le=MAX_STREAM_HZ),
         mode=mode,
         throttle_us=levels,
         direction=direction,

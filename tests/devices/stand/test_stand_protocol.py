@@ -67,10 +67,12 @@ def test_a_flipped_byte_is_caught() -> None:
         p.parse_line(bytes(line))
 
 
-def test_1khz_fits_921600_baud() -> None:
-    budget_bytes_per_s = 921600 / 10  # 8N1: 10 bits per byte
-    assert len(p.encode_sample(TYPICAL)) * 1000 < 0.8 * budget_bytes_per_s
-    assert len(p.encode_sample(WORST)) * 1000 < 0.9 * budget_bytes_per_s
+def test_the_top_rate_fits_the_baud_a_16_mhz_avr_divides_exactly() -> None:
+    f_cpu = 16_000_000
+    assert f_cpu % (8 * p.BAUD) == 0  # U2X: 16 MHz / (8 (UBRR + 1)), UBRR = 1, no error
+    budget_bytes_per_s = p.BAUD / 10  # 8N1: 10 bits per byte
+    assert len(p.encode_sample(TYPICAL)) * p.MAX_STREAM_HZ < 0.4 * budget_bytes_per_s
+    assert len(p.encode_sample(WORST)) * p.MAX_STREAM_HZ < 0.45 * budget_bytes_per_s
     assert len(p.encode_sample(WORST)) < p.MAX_LINE_BYTES
 
 

@@ -86,7 +86,7 @@ def test_firmware_commands_latches_and_limits(tmp_path: Path) -> None:
     link = tmp_path / "stand"
     with start_sim_stand(link, seed=3, time_scale=4.0) as sim:
         assert link.is_symlink() and Path(link.resolve()) == Path(sim.port_path)
-        with serial.Serial(str(link), 921600, timeout=0.2) as port:
+        with serial.Serial(str(link), p.BAUD, timeout=0.2) as port:
             assert talk(port, "ID").fields[2] == "SIM-3"
             assert talk(port, "THR,2100").code == p.ERR_RANGE
             assert talk(port, "NOPE").code == p.ERR_UNKNOWN
