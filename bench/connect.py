@@ -9,9 +9,11 @@ This is the only place that knows both the drivers (``bench.devices``, layer 3) 
 device gets, on the twin's pty or UDP port; every other scheme goes straight to the device's
 own opener. The grammar is :mod:`bench.devices.uri`'s; the ``sim://`` options of each device:
 
-* stand: ``seed``, ``gamma`` (W/N^1.5), ``idle_w``, ``time_scale``, ``link`` (a symlink to the pty) and
-  one fault: ``fault=<kind>`` with ``fault_at_s``, ``fault_at_throttle_us``, ``fault_duration_s``,
-  ``fault_magnitude``, ``fault_channel`` (:class:`bench.sim.stand.SimFault`);
+* stand: ``seed``, ``gamma`` (W/N^1.5), ``idle_w``, ``time_scale``, ``link`` (a symlink to the pty),
+  ``firmware=python|avr`` (``avr``: the stand's own firmware image, ``make firmware``'s ``stand.hex``,
+  on an emulated ATmega2560 fed by the same physics; :mod:`bench.sim.stand.avr`) and one fault:
+  ``fault=<kind>`` with ``fault_at_s``, ``fault_at_throttle_us``, ``fault_duration_s``, ``fault_magnitude``,
+  ``fault_channel`` (:class:`bench.sim.stand.SimFault`);
 * arms: ``baud``, ``retries``, ``latency_ms``, ``calibration``, ``seed``, ``link`` and the line faults
   ``drop``, ``corrupt``, ``garbage`` (probabilities);
 * vehicle: the options of :func:`bench.sim.build.sim_spec`: ``seed``, ``speed``, ``vehicle=morphing|fixed``,
@@ -46,6 +48,7 @@ from bench.sim.build import SimSpec, build_sim, sim_spec
 from bench.sim.dxl.bus import DxlBusSim, start_dxl_bus
 from bench.sim.mavlink.server import FrameRecorder
 from bench.sim.sitl import SimDevice, Sitl
+from bench.sim.stand.avr import AvrStand, start_avr_stand
 from bench.sim.stand.faults import SimFault
 from bench.sim.stand.server import IDLE_W_DEFAULT, SimStand, start_sim_stand
 from bench.telemetry.recorder import Recorder
@@ -62,7 +65,10 @@ STAND_SIM_OPTIONS = (
     "fault_duration_s",
     "fault_magnitude",
     "fault_channel",
+    "firmware",
 )
+#: what ``sim://?firmware=`` takes: the Python twin (the default) or the stand's AVR image in simavr
+STAND_FIRMWARES = ("python", "avr")
 ARMS_SIM_OPTIONS = (*arms_open.BUS_OPTIONS, "seed", "drop", "corrupt", "garbage", "link")
 #: the simulated bench's options (bench.sim.build), but its parameter file and links: the rig's own
 VEHICLE_SIM_OPTIONS = tuple(o for o in SIM_OPTIONS if o not in ("params", "links"))
@@ -72,7 +78,7 @@ VEHICLE_SIM_OPTIONS = tuple(o for o in SIM_OPTIONS if o not in ("params", "links
 class SimSerialStand(SerialStand):
     """The hardware driver on a simulated stand it owns (``.sim``); closing the driver stops the sim."""
 
-    def __init__(self, sim: SimStand, **kwargs: object) -> None:
+    def __init__(self, sim: SimStand | AvrStand, **kwargs: object) -> None:
         self.sim = sim
         super().__init__(sim.port_path, on_close=sim.close, **kwargs)  # type: ignore[arg-type]
 
@@ -105,13 +111,32 @@ def check_stand_twin(gamma: float, idle_w: float, time_scale: float, seed: int =
     check_number("idle_w", idle_w, ge=0, le=1000.0, unit="W")
 
 
-def _start_stand_twin(cs: ConnectionString) -> SimStand:
+def _start_stand_twin(cs: ConnectionString) -> SimStand | AvrStand:
     gamma, time_scale = cs.float_option("gamma", 8.9), cs.float_option("time_scale", 1.0)
     idle_w = cs.float_option("idle_w", IDLE_W_DEFAULT)
+    firmware = cs.option("firmware", "python") or "python"
     try:
         check_stand_twin(gamma, idle_w, time_scale)
+        if firmware not in STAND_FIRMWARES:
+            raise UserError(
+                f"firmware={short(firmware)}: expected one of {', '.join(STAND_FIRMWARES)}", field="firmware"
+            )
     except UserError as exc:
         raise BadConnectionString(f"{cs.shown}: {exc}", field=exc.field) from None
+    if firmware == "avr":
+        try:
+            return start_avr_stand(
+                cs.option("link"),
+                seed=cs.int_option("seed", 0, ge=0, le=MAX_SEED),
+                gamma=gamma,
+                idle_w=idle_w,
+                time_scale=time_scale,
+                faults=_stand_fault(cs),
+            )
+        except BadConnectionString:
+            raise
+        except UserError as exc:  # not built, or a fault the board does not take
+            raise BadConnectionString(f"{cs.shown}: {exc}", field=exc.field or "firmware") from None
     return start_sim_stand(
         cs.option("link"),
         seed=cs.int_option("seed", 0, ge=0, le=MAX_SEED),

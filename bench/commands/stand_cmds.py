@@ -37,8 +37,8 @@ if TYPE_CHECKING:  # the fit pulls in scipy and matplotlib: import it only when 
 DEFAULT_SPEC = shipped.SWEEPS / "default.toml"
 DEFAULT_CONNECT = "sim://?time_scale=20"
 EXAMPLES = {
-    "serial": "serial:///dev/ttyACM0?baud=921600",
-    "sim": "sim://?seed=1&gamma=8.9&time_scale=20 (the simulated stand)",
+    "serial": "serial:///dev/ttyACM0?baud=1000000",
+    "sim": "sim://?seed=1&gamma=8.9&time_scale=20 (the simulated stand; &firmware=avr: its real firmware, emulated)",
     "replay": "replay://REC.mcap (a recording)",
 }
 #: what each command takes: a recording can be read (identify, monitor) but not tared or stopped
@@ -291,7 +291,7 @@ def estop(connect: str = connect_option(EXAMPLES, ("serial",), None, envvar="BEN
 def monitor(
     connect: str = ReadConnect,
     seconds: float = typer.Option(2.0, help="stand time to stream, s"),
-    rate_hz: int = typer.Option(100, "--rate", help="stream rate, Hz (1..1000)"),
+    rate_hz: int = typer.Option(100, "--rate", help=f"stream rate, Hz (1..{MAX_STREAM_HZ})"),
 ) -> None:
     """Stream with the motor stopped and show the link counters and mean readings."""
     check_number("--seconds", seconds, gt=0, le=600, unit="s")
@@ -376,16 +376,24 @@ def stand_sim(
     seed: int = typer.Option(0, help="seed of the stand's noise"),
     gamma: float = typer.Option(8.9, help="the simulated rotor's true gamma, W/N^1.5 (eq 3)"),
     time_scale: float = typer.Option(1.0, help="simulated seconds per wall second"),
+    firmware: bool = typer.Option(
+        False,
+        "--firmware",
+        help="run the stand's own firmware (firmware/stand, `make firmware`) on an emulated board "
+        "instead of the Python twin; the same physics feeds it",
+    ),
 ) -> None:
     """Serve a simulated stand on a pty until Ctrl-C or SIGTERM; prints its port on the first line."""
     import signal
     import threading
 
     from bench.connect import check_stand_twin
+    from bench.sim.stand.avr import start_avr_stand
     from bench.sim.stand.server import IDLE_W_DEFAULT, start_sim_stand
 
     check_stand_twin(gamma, IDLE_W_DEFAULT, time_scale, seed)
-    sim = start_sim_stand(link, seed=seed, gamma=gamma, idle_w=IDLE_W_DEFAULT, time_scale=time_scale)
+    start = start_avr_stand if firmware else start_sim_stand
+    sim = start(link, seed=seed, gamma=gamma, idle_w=IDLE_W_DEFAULT, time_scale=time_scale)
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
