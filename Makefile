@@ -6,8 +6,11 @@ STAMP := $(VENV)/.installed
 # the operator page's tests drive Debian's chromium (Playwright's own browser download is not used)
 CHROMIUM := /usr/bin/chromium
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+# the stand's firmware (firmware/stand): Debian's AVR toolchain and simavr, as the browser tests' chromium
+AVR_PACKAGES := gcc-avr avr-libc simavr libsimavr-dev libelf-dev pkg-config
+AVR_STAMP := /usr/include/simavr/sim_avr.h
 
-.PHONY: demo test bench lint install clean protos serve
+.PHONY: demo test bench lint install clean protos serve firmware
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -24,12 +27,21 @@ $(CHROMIUM):
 	$(SUDO) apt-get install -y --no-install-recommends chromium || \
 	  { $(SUDO) apt-get update && $(SUDO) apt-get install -y --no-install-recommends chromium; }
 
+$(AVR_STAMP):
+	@command -v apt-get >/dev/null || { echo "error: the stand firmware needs Debian's $(AVR_PACKAGES)"; exit 1; }
+	$(SUDO) apt-get install -y --no-install-recommends $(AVR_PACKAGES) || \
+	  { $(SUDO) apt-get update && $(SUDO) apt-get install -y --no-install-recommends $(AVR_PACKAGES); }
+
+# the image to flash (firmware/stand/build/stand.hex) and the emulator harness; prints flash and RAM use
+firmware: $(AVR_STAMP)
+	$(MAKE) -C firmware/stand
+
 demo: $(STAMP)
 	$(BIN)/bench showcase --out demo-out
 
 # two workers: one flies the real-time flights one after another, the other runs the rest (tests/conftest.py)
-test: $(STAMP) $(CHROMIUM)
-	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
+test: $(STAMP) $(CHROMIUM) firmware
+	BENCH_REQUIRE_FIRMWARE=1 $(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
 lint: $(STAMP)
 	$(BIN)/ruff check bench tests benchmarks
@@ -46,4 +58,4 @@ protos: $(STAMP)
 	$(BIN)/python -m bench.telemetry.build_protos
 
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache
+	rm -rf $(VENV) build *.egg-info .pytest_cache firmware/stand/build
