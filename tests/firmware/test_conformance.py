@@ -9,6 +9,7 @@ neither can drift from the document without a failure naming it.
 from __future__ import annotations
 
 import itertools
+import time
 from collections.abc import Iterator
 
 import pytest
@@ -181,8 +182,12 @@ def test_tare_needs_the_motor_off(stand: Link) -> None:
 
 
 def test_tare_at_rest_and_cal_without_a_reference_weight(stand: Link) -> None:
-    stand.lines(0.4)  # the rotor has stood for a while
-    thrust_off, torque_off = (float(x) for x in ok(stand.ask("TARE"), "TARE", 2))
+    deadline = time.monotonic() + 5.0
+    while not (r := stand.ask("TARE")).ok:  # the firmware waits for the rotor to stand 250 ms
+        err(r, "TARE", p.ERR_BUSY)
+        assert time.monotonic() < deadline
+        stand.lines(0.05)
+    thrust_off, torque_off = (float(x) for x in ok(r, "TARE", 2))
     assert 0.2 < thrust_off < 0.6 and abs(torque_off) < 0.05  # the cells' zero offset, tared away
     err(stand.ask("CAL", "THRUST", "1"), "CAL", p.ERR_RANGE)  # nothing hangs on the cell
 
@@ -261,7 +266,11 @@ def test_samples_say_which_readings_are_fresh(stand: Link) -> None:
 def test_the_watchdog_cuts_a_silent_host_and_latches(stand: Link) -> None:
     ok(stand.ask("WDT", 200), "WDT")
     ok(stand.ask("THR", 1200), "THR")
-    stand.lines(0.5)  # silence: 2.5 periods
+    heard: list[bytes] = []
+    deadline = time.monotonic() + 10.0
+    while not any(line.startswith(b"EV,") and b",WDT,200*" in line for line in heard):  # silence
+        assert time.monotonic() < deadline, "no EV,WDT"
+        heard += stand.lines(0.1)
     flags, throttle, _, _ = ok(stand.ask("STAT"), "STAT")
     assert int(throttle) == 1000 and int(flags, 16) & p.FLAG_WATCHDOG
     err(stand.ask("THR", 1200), "THR", p.ERR_LATCHED)

@@ -130,11 +130,12 @@ static void esc_pin_cb(struct avr_irq_t *irq, uint32_t value, void *param) {
         esc_rise = avr->cycle;
         esc_last_rise = avr->cycle;
     } else if (!value && esc_level) {
-        /* to the timer's 0.5 us tick: the pin model's edges land a cycle or so either side */
-        esc_width_us = round((double)(avr->cycle - esc_rise) / (avr->frequency / 2e6)) / 2.0;
+        /* to 1 us (an ESC's own resolution): simavr's edges land a few cycles either side of the
+         * timer's 0.5 us tick, which would otherwise show as 1000.5 us now and then */
+        esc_width_us = round((double)(avr->cycle - esc_rise) / (avr->frequency / 1e6));
         if (esc_width_us != esc_reported_us) {
             esc_reported_us = esc_width_us;
-            fprintf(to_py, "W %llu %.1f\n", (unsigned long long)(esc_rise / (avr->frequency / 1000000)), esc_width_us);
+            fprintf(to_py, "W %llu %.0f\n", (unsigned long long)(esc_rise / (avr->frequency / 1000000)), esc_width_us);
         }
     }
     esc_level = value != 0;
