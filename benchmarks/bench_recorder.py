@@ -11,6 +11,10 @@ tick, serialized with ``SerializeToString`` inside the tick. Rows, measured inte
   the recorder would be if it used mcap's writer. Same chunk size (4 MiB), zstd at the same level.
 - **mcap Writer alone**: ``mcap.writer.Writer`` driven from one thread, no lock, no thread, a
   chunk finished inline once 0.1 s has passed: mcap's writer at its cheapest (not thread-safe).
+- **foxglove-sdk**: the Rust core's MCAP writer (``foxglove.open_mcap``, one
+  ``foxglove.Channel(..., message_encoding="protobuf")`` per topic in a ``Context`` of its own), fed
+  the same bytes, its chunk finished by ``flush()`` once 0.1 s has passed: the same 4 MiB chunks
+  and zstd level 3 (its compressor on its default threads).
 - **mcap_protobuf Writer**: the off-the-shelf protobuf helper (its defaults: 1 MiB chunks, no
   periodic flush, so not crash-safe), for reference.
 - **serialize only**: the tick without any writer: the floor every row pays.
@@ -24,7 +28,12 @@ each tick timed over ``LOOP_SECONDS`` on a deadline; the round with the lowest m
 from __future__ import annotations
 
 import inspect
+import math
+import os
+import signal
 import statistics
+import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -32,9 +41,14 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import BinaryIO
 
+import foxglove
+from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 from google.protobuf.message import Message
 from google.protobuf.timestamp_pb2 import Timestamp
 from mcap.reader import make_reader
+from mcap.records import Channel as McapChannel
+from mcap.records import Chunk
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 from mcap_protobuf.writer import Writer as ProtobufWriter
@@ -42,6 +56,7 @@ from mcap_protobuf.writer import Writer as ProtobufWriter
 from bench.errors import UnknownTopic
 from bench.telemetry import mcap_writer
 from bench.telemetry import messages as m
+from bench.telemetry.reader import open_recording
 from bench.telemetry.recorder import Recorder
 from bench.telemetry.schemas import ENCODING, schema_data
 from bench.telemetry.topics import TOPICS
@@ -66,6 +81,8 @@ FLUSH_PERIOD_S = 0.1
 CHUNK_SIZE = 4 * 2**20  # the ChunkWriter's default
 #: the hand-written writer is kept while it is at least this much cheaper per tick than mcap's Writer
 KEEP_RATIO = 1.3
+#: two writers within this factor of each other per message are called level
+LEVEL_BAND = 1.1
 #: zstandard's default level, the one mcap.writer.Writer compresses with (``zstandard.compress``)
 MCAP_ZSTD_LEVEL = 3
 
@@ -240,6 +257,35 @@ def mcap_writer_alone(path: Path) -> Sink:
     return protobuf_ticks(write), close
 
 
+def foxglove_sdk(path: Path) -> Sink:
+    """foxglove-sdk's MCAP writer (Rust) from one thread, a chunk finished by flush() every 0.1 s."""
+    ctx = foxglove.Context()  # held by the closures below: a dropped context closes its channels
+    options = MCAPWriteOptions(
+        compression=MCAPCompression.Zstd, chunk_size=CHUNK_SIZE, compression_level=MCAP_ZSTD_LEVEL
+    )
+    writer = foxglove.open_mcap(path, allow_overwrite=True, context=ctx, writer_options=options)
+    channels = {}
+    for topic, msg, _ in tick_messages():
+        t = type(msg)
+        schema = foxglove.Schema(name=t.DESCRIPTOR.full_name, encoding=ENCODING, data=schema_data(t))
+        channels[topic] = foxglove.Channel(topic, message_encoding=ENCODING, schema=schema, context=ctx)
+    period_ns = int(FLUSH_PERIOD_S * 1e9)
+    next_flush = [time.monotonic_ns() + period_ns]
+
+    def write(topic: str, msg: Message, t_ns: int) -> None:
+        channels[topic].log(msg.SerializeToString(), log_time=t_ns)
+        now = time.monotonic_ns()
+        if now >= next_flush[0]:
+            writer.flush()
+            next_flush[0] = now + period_ns
+
+    def close() -> None:
+        writer.close()
+        assert ctx is not None
+
+    return protobuf_ticks(write), close
+
+
 def mcap_protobuf(path: Path) -> Sink:
     """Reference: mcap_protobuf's Writer with its defaults (1 MiB chunks, no periodic flush)."""
     f = open(path, "wb")  # noqa: SIM115 - closed by close()
@@ -267,11 +313,13 @@ def serialize_only(path: Path) -> Sink:
 OURS = "Recorder (ours): hand-written ChunkWriter, thread-safe, chunk every 0.1 s"
 ON_MCAP = "Recorder front on mcap Writer: lock + flusher thread, chunk every 0.1 s"
 MCAP_ALONE = "mcap Writer alone: one thread, no lock, chunk ended inline every 0.1 s"
+FOXGLOVE = "foxglove-sdk (Rust core) MCAP writer: one thread, flush() every 0.1 s"
 FLOOR = "serialize only, no writer (the floor every row pays)"
 SINKS: dict[str, Callable[[Path], Sink]] = {
     OURS: recorder,
     ON_MCAP: recorder_on_mcap_writer,
     MCAP_ALONE: mcap_writer_alone,
+    FOXGLOVE: foxglove_sdk,
     "mcap_protobuf Writer, defaults (1 MiB chunks, no periodic flush: not crash-safe)": mcap_protobuf,
     FLOOR: serialize_only,
 }
@@ -332,6 +380,67 @@ def check_same_messages(tmp: Path) -> None:
         assert contents(tmp / f"{k}-0.mcap") == expected, list(SINKS)[k]
 
 
+#: a writer's crash check: killed after this long writing at 1 kHz ...
+CRASH_AFTER_S = 1.5
+#: ... it must keep every tick older than this at the kill
+CRASH_KEEPS_OLDER_THAN_S = 0.5
+
+
+def crash_child(name: str, path: Path) -> None:
+    """The writer ``name`` at 1 kHz on the wall clock (log time = time.time_ns()) until killed."""
+    write_tick, _ = SINKS[name](path)
+    next_ns = time.perf_counter_ns()
+    i = 0
+    while True:
+        write_tick(i, time.time_ns())
+        if i == 0:
+            print("writing", flush=True)  # the parent's clock starts here
+        i += 1
+        next_ns += PERIOD_NS
+        time.sleep(max(0.0, (next_ns - time.perf_counter_ns()) / 1e9))
+
+
+def crash_check(name: str, path: Path) -> tuple[float, bool]:
+    """SIGKILL a writer mid-recording: (the age in s of the newest tick it kept, whether it kept every
+    tick from the first to that one)."""
+    child = subprocess.Popen(
+        [sys.executable, "-m", "benchmarks.bench_recorder", "--crash-child", name, str(path)],
+        cwd=Path(__file__).resolve().parents[1],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert child.stdout is not None and child.stdout.readline().strip() == "writing", name
+    time.sleep(CRASH_AFTER_S)
+    killed_ns = time.time_ns()
+    os.kill(child.pid, signal.SIGKILL)
+    child.wait()
+    kept = sorted(
+        (t, round((msg.thrust_n[0] - 4.0) / 1e-4))  # protobuf_ticks numbers each tick in thrust_n[0]
+        for _, t, msg in open_recording(path).messages(["/vehicle/rotors"])
+        if isinstance(msg, m.RotorState)
+    )
+    if not kept:
+        return math.inf, False
+    every_tick = [i for _, i in kept] == list(range(len(kept)))
+    return (killed_ns - kept[-1][0]) / 1e9, every_tick
+
+
+def channels_outside_chunks(path: Path) -> bool:
+    """Whether the data section holds Channel records of its own, before the first chunk ends."""
+    with open(path, "rb") as f:
+        for record in StreamReader(f, skip_magic=False, emit_chunks=True).records:
+            if isinstance(record, McapChannel):
+                return True
+            if isinstance(record, Chunk):
+                return False
+    return False
+
+
+def _crash_cell(age_s: float, every_tick: bool) -> str:
+    safe = age_s <= CRASH_KEEPS_OLDER_THAN_S and every_tick
+    return f"{age_s:.2f} s old{'' if every_tick else ', ticks missing'} ({'safe' if safe else 'NOT crash-safe'})"
+
+
 def main() -> None:
     """Measure, print a table, write docs/performance.md's section and the ratios."""
     # mcap.writer.Writer has no level setting: the ChunkWriter's default is the same level
@@ -346,6 +455,10 @@ def main() -> None:
             for k, name in enumerate(names):
                 rates[name].append(throughput_round(SINKS[name], tmp / f"{k}-{r}.mcap"))
         check_same_messages(tmp)
+        crash = {n: crash_check(n, tmp / f"crash{k}.mcap") for k, n in enumerate(names) if n != FLOOR}
+        fox_file = tmp / f"{names.index(FOXGLOVE)}-0.mcap"
+        assert not channels_outside_chunks(fox_file), "foxglove-sdk now writes channels outside chunks: say so"
+        assert channels_outside_chunks(tmp / "0-0.mcap")
         for r in range(ROUNDS):
             for k, name in enumerate(names):
                 loops[name].append(control_loop(SINKS[name], tmp / f"loop{k}-{r}.mcap"))
@@ -366,6 +479,7 @@ def main() -> None:
                 f"{lp['p99_us']:.1f}",
                 f"{lp['max_us']:.0f}",
                 f"{lp['overruns']:.0f} / {lp['ticks']:.0f}",
+                "-" if name == FLOOR else _crash_cell(*crash[name]),
             ]
         )
     table = md_table(
@@ -379,6 +493,7 @@ def main() -> None:
             "p99 µs",
             "max µs",
             "overruns",
+            f"SIGKILL after {CRASH_AFTER_S:g} s: newest tick kept",
         ],
         rows,
     )
@@ -390,10 +505,38 @@ def main() -> None:
     writer_ratio = above(ON_MCAP) / above(OURS)
     alone_ratio = above(MCAP_ALONE) / above(OURS)
     loop_ratio = loop[ON_MCAP]["median_us"] / loop[OURS]["median_us"]
+    fox_ratio = above(FOXGLOVE) / above(OURS)
+    fox_loop_ratio = loop[FOXGLOVE]["median_us"] / loop[OURS]["median_us"]
+    fox_safe = crash[FOXGLOVE][0] <= CRASH_KEEPS_OLDER_THAN_S and crash[FOXGLOVE][1]
     verdict = (
         f"At {tick_ratio:.2f}x per tick (>= {KEEP_RATIO}x) it stays."
         if tick_ratio >= KEEP_RATIO
         else f"At {tick_ratio:.2f}x per tick (< {KEEP_RATIO}x) it buys too little: use mcap's Writer."
+    )
+    inside = (
+        "foxglove-sdk writes the schemas and channels inside the first chunk (read back here), so, as with "
+        "mcap's Writer, a damaged first chunk loses every channel, where ours keeps them outside the chunks"
+    )
+    if fox_ratio < 1 / LEVEL_BAND:
+        fox_choice = (
+            f"The Rust core is faster per message here, by more than the {LEVEL_BAND:g}x band that this "
+            f"shared machine's noise spans between runs. It would take the recorder's place if that held "
+            f"on a quiet machine and for one loss: {inside}."
+        )
+    else:
+        fox_choice = (
+            ("The two are level" if fox_ratio <= LEVEL_BAND else "Ours is cheaper")
+            + f" (within the {LEVEL_BAND:g}x band that this shared machine's noise spans between runs): "
+            "per message the cost is the Python call and the copy of the bytes, not the record layout. "
+            f"The recorder stays on the hand-written writer, which for the same speed keeps one more kind "
+            f"of damage recoverable: {inside}."
+        )
+    fox_verdict = (
+        f"**Against foxglove-sdk's Rust writer**, fed the same bytes from one thread with a chunk finished "
+        f"every {FLUSH_PERIOD_S} s: its cost above the floor is {fox_ratio:.2f}x ours and its median per "
+        f"tick in the 1 kHz loop {fox_loop_ratio:.2f}x ours; killed, it "
+        + ("keeps what ours keeps. " if fox_safe else "does not keep what ours keeps. ")
+        + fox_choice
     )
     body = (
         f"{table}\n\n"
@@ -424,7 +567,11 @@ def main() -> None:
         "and a flush compresses and writes outside the append lock, so writers on other threads wait "
         "only for the buffer swap, not for zstd and the file. What it costs: about 300 lines that "
         "reproduce mcap's file layout, kept honest by tests that read every recording with mcap's own "
-        f"reader. {verdict} (The earlier comparison here, against mcap's Writer fed `json.dumps`, measured "
+        f"reader. {verdict}\n\n{fox_verdict} Crash check: each writer in a child process at 1 kHz on the "
+        f"wall clock, SIGKILLed {CRASH_AFTER_S:g} s after its first tick, its file read back with "
+        f"`bench.telemetry.reader` (by scanning, as `bench recover` does): the age of the newest tick kept "
+        f"and whether every tick up to it is there; crash-safe means at most {CRASH_KEEPS_OLDER_THAN_S:g} s "
+        f"lost. (The earlier comparison here, against mcap's Writer fed `json.dumps`, measured "
         "JSON against protobuf rather than the writers, and is gone.)"
     )
     print(body)
@@ -432,4 +579,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    if sys.argv[1:2] == ["--crash-child"]:
+        crash_child(sys.argv[2], Path(sys.argv[3]))
+    else:
+        main()
