@@ -179,7 +179,7 @@ def main(seconds: float = 60.0, write: bool = True) -> list[Run]:
     runs = [driver, naive]
     verdict = (
         "Target met: no drops through the driver."
-        if driver.drops == 0 and driver.samples >= 60_000
+        if driver.drops == 0 and driver.samples >= n
         else f"Target NOT met: {driver.drops} drops through the driver over {driver.samples:,} samples."
     )
     table = md_table(HEADER, [r.row() for r in runs])
