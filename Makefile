@@ -39,9 +39,10 @@ firmware: $(AVR_STAMP)
 demo: $(STAMP)
 	$(BIN)/bench showcase --out demo-out
 
-# two workers: one flies the real-time flights one after another, the other runs the rest (tests/conftest.py)
+# five workers on two cores: three fly the real-time flights (mostly waiting on the clock), two run
+# the CPU-bound rest, one per core, and never a flight (tests/scheduling.py)
 test: $(STAMP) $(CHROMIUM) firmware
-	BENCH_REQUIRE_FIRMWARE=1 $(BIN)/python -m pytest -q -n 2 --dist loadgroup
+	BENCH_REQUIRE_FIRMWARE=1 $(BIN)/python -m pytest -q -n 5 --dist loadgroup
 
 lint: $(STAMP)
 	$(BIN)/ruff check bench tests benchmarks

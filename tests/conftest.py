@@ -13,8 +13,8 @@ settings.load_profile("soak" if os.environ.get("BENCH_SOAK") == "1" else "ci")
 
 
 #: the modules that fly in real time (the simulated autopilot on the wall clock, through MAVSDK):
-#: `make test` runs them one after the other on one worker, so two flights never share the cores
-#: (their figures are measured against real time), while the other worker runs everything else
+#: under `make test` they run on flight workers of their own, never beside more CPU-bound tests than
+#: there are cores (their figures are measured against real time; ``tests/scheduling.py``)
 REAL_TIME_FLIGHTS = (
     "tests/trials/test_trials.py",
     "tests/trials/test_one_script.py",
@@ -31,12 +31,26 @@ REAL_TIME_FLIGHTS = (
 
 
 def pytest_collection_modifyitems(config, items) -> None:  # type: ignore[no-untyped-def]
-    """With pytest-xdist's ``--dist loadgroup``: the real-time flights in one group, every other module
-    in a group of its own (its module-scoped fixtures are then set up once, on one worker)."""
+    """With pytest-xdist's ``--dist loadgroup``: each test in the group of its kind (a real-time
+    flight or not) and unit (its module, when a module-scoped fixture is set up once for it, or
+    else the test alone)."""
     import pytest
+
+    from tests.scheduling import unit_of
 
     root = config.rootpath
     for item in items:
         rel = item.path.relative_to(root).as_posix()
-        group = "flights" if any(rel.startswith(p) for p in REAL_TIME_FLIGHTS) else rel
-        item.add_marker(pytest.mark.xdist_group(group))
+        defs = getattr(getattr(item, "_fixtureinfo", None), "name2fixturedefs", {})
+        wide = any(d.scope in ("module", "package") for fds in defs.values() for d in fds)
+        flies = any(rel.startswith(p) for p in REAL_TIME_FLIGHTS)
+        item.add_marker(pytest.mark.xdist_group(unit_of(rel, item.nodeid, flies, wide)))
+
+
+def pytest_xdist_make_scheduler(config, log):  # type: ignore[no-untyped-def]
+    """`make test`'s scheduler: the flights on workers of their own (``tests/scheduling.py``)."""
+    if config.getoption("dist") != "loadgroup":
+        return None
+    from tests.scheduling import FlightsApart
+
+    return FlightsApart(config, log)
