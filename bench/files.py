@@ -2,13 +2,16 @@
 
 A command that fails (bad input, Ctrl-C, a full disk) must not leave a half-written record,
 parameter file or recording where the user expects a good one: :func:`write_text_atomic` and
-:func:`atomic_output` write ``.<name>.<pid>.tmp`` in the same folder and ``os.replace`` it.
+:func:`atomic_output` write ``.<name>.<pid>.<random>.tmp`` in the same folder (created exclusively,
+so two threads or processes writing the same target never share one) and ``os.replace`` it: the
+last writer wins whole, none fails for another's temporary file.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import secrets
 from collections.abc import Iterator
 from pathlib import Path
 from typing import BinaryIO
@@ -17,7 +20,8 @@ from bench.errors import UserError
 
 
 def _temporary(path: Path) -> Path:
-    return path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    """A name beside ``path`` no other writer uses: the process id and 64 random bits."""
+    return path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(8)}.tmp")
 
 
 def write_text_atomic(path: str | Path, text: str, error: type[UserError] = UserError, what: str = "") -> None:
@@ -33,7 +37,7 @@ def atomic_output(path: str | Path, error: type[UserError] = UserError, what: st
     tmp = _temporary(target)
     label = f"{what} " if what else ""
     try:
-        f = open(tmp, "wb")  # noqa: SIM115 - closed below, before the rename
+        f = open(tmp, "xb")  # noqa: SIM115 - closed below, before the rename; "x": never another writer's file
     except OSError as exc:
         raise error(f"{target}: cannot write {label}({exc.strerror or exc})", field="output") from None
     try:

@@ -37,15 +37,28 @@ def serve(
             help="replay: the stand sweep to replay (default: recordings/stand_sweep.mcap in the project folder)"
         ),
     ] = None,
+    new_history: Annotated[
+        bool,
+        typer.Option(
+            "--new-history",
+            help="a damaged job history (DATA/jobs.sqlite) is kept aside as jobs.sqlite.damaged-TIME "
+            "and a new one begins (without it, a damaged history is refused)",
+        ),
+    ] = False,
 ) -> None:
     """Serve the bench over HTTP: jobs (calibrations, trials, sweeps), recordings, live telemetry, e-stop,
-    and the operator page at /. Loopback and the simulated hardware by default."""
+    and the operator page at /. Loopback and the simulated hardware by default.
+
+    The data folder belongs to one service at a time (DATA/service.lock): a second one is refused,
+    naming the first, before it touches anything."""
     import uvicorn
 
     from bench import project
     from bench.service.api import create_app
     from bench.service.config import BACKENDS, ServiceConfig, resolve_token
     from bench.service.devices import default_stand_recording
+    from bench.service.history import set_aside
+    from bench.service.lock import data_lock
 
     check_int("--port", port, ge=1, le=65535)
     if backend not in BACKENDS:
@@ -84,15 +97,22 @@ def serve(
         data.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"--data {data}: cannot create it ({exc.strerror or exc})", field="data") from None
-    app = create_app(config)
-    shown = f"[{host}]" if ":" in host else host
-    typer.echo(f"bench service on http://{shown}:{port}/ (backend {backend}, data {data})", err=True)
-    if generated:
-        typer.echo(f"token (shown once): {the_token}", err=True)
-    if app.state.store.interrupted_at_start:
-        ids = ", ".join(str(i) for i in app.state.store.interrupted_at_start)
-        typer.echo(f"jobs cut short by the last stop, marked interrupted: {ids}", err=True)
-    uvicorn.run(app, host=host, port=port, log_level="warning", ws_ping_interval=20.0)
+    with data_lock(data, host=host, port=port) as stale:  # before anything in the folder is touched
+        if stale is not None:
+            typer.echo(f"the data folder's lock was left by a service that is gone ({stale}): taken over", err=True)
+        if new_history and (kept := set_aside(config)) is not None:
+            typer.echo(f"the job history was damaged: kept as {kept.name}, a new history begins", err=True)
+        app = create_app(config)
+        shown = f"[{host}]" if ":" in host else host
+        typer.echo(f"bench service on http://{shown}:{port}/ (backend {backend}, data {data})", err=True)
+        if generated:
+            typer.echo(f"token (shown once): {the_token}", err=True)
+        if app.state.store.interrupted_at_start:
+            ids = ", ".join(str(i) for i in app.state.store.interrupted_at_start)
+            typer.echo(f"jobs cut short by the last stop, marked interrupted: {ids}", err=True)
+        for note in app.state.history_notes:
+            typer.echo(note, err=True)
+        uvicorn.run(app, host=host, port=port, log_level="warning", ws_ping_interval=20.0)
 
 
 def register(app: typer.Typer) -> None:

@@ -3,7 +3,9 @@
 :func:`ensure_rrd` makes it on first asking (``bench replay --save``'s conversion) and again when
 the recording is newer than it; it is written to a temporary file in the same folder and renamed
 over the old one, so a reader never gets half a file and two requests at once never mix theirs.
-:func:`delete_recording` removes a recording and its ``.rrd`` together.
+:func:`delete_recording` removes a recording and its ``.rrd`` together. Only a regular file is an
+``.rrd``: a symbolic link in its place (which could lead anywhere) is never served, and the next
+conversion replaces the link itself.
 """
 
 from __future__ import annotations
@@ -18,8 +20,9 @@ def rrd_path(recording: Path) -> Path:
 
 
 def has_rrd(recording: Path) -> bool:
-    """Whether an ``.rrd`` of ``recording`` was made (it may be older than the recording)."""
-    return rrd_path(recording).is_file()
+    """Whether an ``.rrd`` of ``recording`` was made (it may be older than the recording); a link is not one."""
+    rrd = rrd_path(recording)
+    return not rrd.is_symlink() and rrd.is_file()
 
 
 def ensure_rrd(recording: Path) -> Path:
@@ -27,7 +30,7 @@ def ensure_rrd(recording: Path) -> Path:
     from bench.dashboards.convert import build_replay, save_rrd  # Rerun loads only when a conversion is due
 
     rrd = rrd_path(recording)
-    if rrd.is_file() and rrd.stat().st_mtime >= recording.stat().st_mtime:
+    if has_rrd(recording) and rrd.stat().st_mtime >= recording.stat().st_mtime:
         return rrd
     with tempfile.NamedTemporaryFile(dir=rrd.parent, prefix=f".{rrd.stem}-", suffix=".rrd", delete=False) as tmp:
         part = Path(tmp.name)

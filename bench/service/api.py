@@ -18,11 +18,11 @@ from fastapi import FastAPI
 
 from bench.service.config import ServiceConfig
 from bench.service.devices import Devices
+from bench.service.history import open_history
 from bench.service.jobs import JobManager
 from bench.service.live import LiveHub
 from bench.service.problems import add_problem_handlers
 from bench.service.routers import calibrations, devices, jobs, live, page, params, recordings, trials
-from bench.service.store import JobStore
 
 #: how long the shutdown waits for stopped jobs to land and close their recordings, s
 SHUTDOWN_JOIN_S = 30.0
@@ -59,7 +59,8 @@ def create_app(config: ServiceConfig) -> FastAPI:
     """The service over ``config``'s backend and data folder (a bad connection string is refused
     before anything is written)."""
     bench_devices = Devices(config)
-    store = JobStore(config.data / "jobs.sqlite")
+    opened = open_history(config)  # the history, with what a killed service left put right
+    store = opened.store
     hub = LiveHub()
     config.recordings.mkdir(parents=True, exist_ok=True)
     app = FastAPI(
@@ -70,6 +71,7 @@ def create_app(config: ServiceConfig) -> FastAPI:
     )
     app.state.config, app.state.devices, app.state.store, app.state.hub = config, bench_devices, store, hub
     app.state.jobs = JobManager(store, hub)
+    app.state.history_notes = opened.notes
     add_problem_handlers(app)
     for router in ROUTERS:
         app.include_router(router)

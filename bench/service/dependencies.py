@@ -4,7 +4,8 @@
 ``store``, ``jobs``, ``hub``, ``devices``); ``get_*`` read it back for a request or a WebSocket,
 so a route declares what it uses (``jobs: JobsDep``) and a test app can hold a state of its own.
 :func:`existing_job` and :func:`named_recording` turn a path's id or name into the thing, or a 404;
-:func:`vehicle_free` is the 409 of a request for a vehicle a job flies.
+A request that works on a device holds it with :meth:`~bench.service.jobs.JobManager.reserve`
+(the check and the reservation in one step), not with a check here.
 """
 
 from __future__ import annotations
@@ -64,9 +65,9 @@ JobId = Annotated[int, PathParam(ge=1, le=2**62)]
 RecordingName = Annotated[str, PathParam(pattern=RECORDING_NAME)]
 
 
-def existing_job(job_id: JobId, store: StoreDep) -> dict[str, Any]:
-    """The job ``job_id`` of the history (404 naming ``job_id`` when there is none)."""
-    job = store.get(job_id)
+def existing_job(job_id: JobId, jobs: JobsDep) -> dict[str, Any]:
+    """The job ``job_id`` of the history, as it is (404 naming ``job_id`` when there is none)."""
+    job = jobs.get(job_id)
     if job is None:
         raise HTTPProblem(404, f"no job {job_id}", "job_id")
     return job
@@ -92,8 +93,3 @@ def named_recording(name: RecordingName, config: ConfigDep) -> NamedRecording:
 
 
 RecordingDep = Annotated[NamedRecording, Depends(named_recording)]
-
-
-def vehicle_free(jobs: JobsDep) -> None:
-    """:class:`~bench.service.jobs.Busy` (409) while a job flies the vehicle."""
-    jobs.check_free("vehicle")

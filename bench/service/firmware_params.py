@@ -2,7 +2,9 @@
 
 On the ``sim`` backend the vehicle is a simulated autopilot started for the request, with its
 parameter memory in ``DATA/sim-vehicle.params`` (what a push left; the next simulated trial flies
-with it); on ``hw`` it is the vehicle at ``--vehicle``.
+with it); on ``hw`` it is the vehicle at ``--vehicle``. Each request holds the vehicle while it
+works (:meth:`~bench.service.jobs.JobManager.reserve`: checked free and taken in one step, so no
+trial starts during a push and no two pushes mix); a pulled file never takes an existing name.
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ from bench.devices.vehicle.param_client import ParamClient
 from bench.devices.vehicle.params_file import DiffKind, diff_params, read_params, write_params
 from bench.errors import ParamError
 from bench.service.devices import Devices
+from bench.service.history import unused
+from bench.service.jobs import JobManager
 from bench.sim.mavlink.param_table import FIRMWARE_PARAMS
 
 TIMEOUT_S = 10.0
@@ -39,9 +43,9 @@ def _client(devices: Devices) -> Iterator[ParamClient]:
         yield client
 
 
-def diff(devices: Devices) -> dict[str, Any]:
+def diff(devices: Devices, jobs: JobManager) -> dict[str, Any]:
     reference = read_params(FIRMWARE_PARAMS)
-    with _client(devices) as client:
+    with jobs.reserve("vehicle", "a parameter diff"), _client(devices) as client:
         pulled = client.pull()
     diffs = [d for d in diff_params(reference, pulled) if d.kind is not DiffKind.EXTRA]
     return {
@@ -59,9 +63,9 @@ def diff(devices: Devices) -> dict[str, Any]:
     }
 
 
-def push(devices: Devices) -> dict[str, Any]:
+def push(devices: Devices, jobs: JobManager) -> dict[str, Any]:
     entries = read_params(FIRMWARE_PARAMS)
-    with _client(devices) as client:
+    with jobs.reserve("vehicle", "a parameter push"), _client(devices) as client:
         if client.armed:
             raise ParamError("the vehicle is armed: land first", field="device")
         report = client.push(entries)
@@ -71,11 +75,17 @@ def push(devices: Devices) -> dict[str, Any]:
     return {"confirmed": len(report.confirmed), "failed": dict(report.failed)}
 
 
-def pull(devices: Devices) -> dict[str, Any]:
-    with _client(devices) as client:
-        entries = client.pull()
-    folder = devices.config.data / "params"
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"pulled-{_dt.datetime.now(_dt.UTC).strftime('%Y%m%dT%H%M%SZ')}.params"
-    write_params(path, entries, comment=("pulled by the bench service",))
+def pull(devices: Devices, jobs: JobManager) -> dict[str, Any]:
+    with jobs.reserve("vehicle", "a parameter pull"):
+        with _client(devices) as client:
+            entries = client.pull()
+        folder = devices.config.data / "params"
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ParamError(f"{folder}: cannot make the folder ({exc.strerror or exc})", field="output") from None
+        # to the millisecond, and never over a file that is there (pulls hold the vehicle: one at a time)
+        stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%S.%f")[:-3] + "Z"
+        path = unused(folder / f"pulled-{stamp}.params")
+        write_params(path, entries, comment=("pulled by the bench service",))
     return {"file": path.name, "count": len(entries)}

@@ -1,30 +1,42 @@
 """Jobs: long work (a stand sweep, a trial, a hover grid) on a thread of its own, one per device.
 
 The hardware is single: a second job for a device that is in use is refused (:class:`Busy`,
-409 naming the running job). A job runs outside the request that started it, so a client that
-disconnects does not stop it; :meth:`JobManager.cancel` and :meth:`JobManager.estop` do, through
-the stop hooks the job registered (a trial's :class:`~bench.trials.trial.TrialControl`, the
-stand's e-stop). Every state change is written to the history (:mod:`.store`) as it happens,
-progress at most every :data:`PROGRESS_WRITE_S`; the live stream gets every progress line.
+409 naming the running job), and so is a job for a device a request holds (a parameter push:
+:meth:`JobManager.reserve`); the check and the reservation are one step under one lock. A job runs
+outside the request that started it, so a client that disconnects does not stop it;
+:meth:`JobManager.cancel` and :meth:`JobManager.estop` do, through the stop hooks the job
+registered (a trial's :class:`~bench.trials.trial.TrialControl`, the stand's e-stop).
+
+Every state change is written to the history (:mod:`.store`) before it is acted on: a job is
+created ``queued`` before its thread starts, marked ``running`` before its work begins (a job whose
+start cannot be written does not run), progress at most every :data:`PROGRESS_WRITE_S` (a progress
+write that fails is skipped, the work goes on). When the final write fails (a full disk), the job
+keeps its device - nothing new may start on a device whose history is wrong - and shows
+``failed`` with why (:meth:`JobManager.get`, :meth:`JobManager.history`) while its thread retries the
+write every :data:`RETRY_WRITE_S`; once written, the device is free. The live stream gets every
+progress line.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
 from bench.errors import BenchError, UserError
 from bench.service.live import LiveHub
-from bench.service.store import JobStore, now_utc
+from bench.service.store import HistoryError, JobStore, now_utc
 
 log = logging.getLogger(__name__)
 
 #: a job's progress goes to the database at most this often (the live stream gets all of it)
 PROGRESS_WRITE_S = 1.0
+#: how often a job whose final state could not be written tries again, s
+RETRY_WRITE_S = 2.0
 
 
 def recording_name(job_id: int, what: str) -> str:
@@ -43,14 +55,22 @@ def job_of_recording(name: str) -> int | None:
 
 
 class Busy(UserError):
-    """The device already runs a job."""
+    """The device already runs a job (``job``), or a request holds it (``job`` None, ``holder`` says what)."""
 
-    def __init__(self, device: str, job: dict[str, Any]) -> None:
-        super().__init__(
-            f"the {device} is busy: job {job['id']} ({job['kind']}) is {job['status']}; "
-            f"cancel it (POST /api/jobs/{job['id']}/cancel) or wait",
-            field="device",
-        )
+    def __init__(self, device: str, job: dict[str, Any] | None, holder: str = "") -> None:
+        if job is None:
+            text = f"the {device} is busy: {holder} is in progress; try again when it is done"
+        elif job.get("unsaved"):
+            text = (
+                f"the {device} is held by job {job['id']} ({job['kind']}), which ended but could not be "
+                f"written to the history ({job['unsaved']}); it is freed once the write succeeds"
+            )
+        else:
+            text = (
+                f"the {device} is busy: job {job['id']} ({job['kind']}) is {job['status']}; "
+                f"cancel it (POST /api/jobs/{job['id']}/cancel) or wait"
+            )
+        super().__init__(text, field="device")
         self.job = job
 
 
@@ -90,7 +110,10 @@ class JobContext:
         now = time.monotonic()
         if now - self._last_write >= PROGRESS_WRITE_S:
             self._last_write = now
-            self.store.update(self.job_id, progress=self.progress_value, message=message)
+            try:
+                self.store.update(self.job_id, progress=self.progress_value, message=message)
+            except HistoryError as exc:  # progress is not a state change: the work goes on, the end is retried
+                log.warning("job %s: progress not written: %s", self.job_id, exc)
 
     def live(self) -> dict[str, Any]:
         return {"id": self.job_id, "progress": self.progress_value, "message": self.message}
@@ -124,6 +147,9 @@ class _Running:
     job: dict[str, Any]
     ctx: JobContext
     thread: threading.Thread
+    #: the job's final values while the history cannot take them, and why
+    unsaved: dict[str, Any] | None = None
+    unsaved_because: str = ""
 
 
 class JobManager:
@@ -132,9 +158,13 @@ class JobManager:
         self.hub = hub
         self._lock = threading.Lock()
         self._running: dict[str, _Running] = {}
+        #: devices a request holds (not a job): device -> what holds it
+        self._held: dict[str, str] = {}
+        self._closing = threading.Event()
 
     def start(self, kind: str, device: str, request: dict[str, Any], work: Work) -> dict[str, Any]:
-        """Create the job and start it; :class:`Busy` when ``device`` already runs one."""
+        """Create the job and start it; :class:`Busy` when ``device`` already runs one or a request holds it,
+        :class:`~bench.service.store.HistoryError` (and no job) when the history cannot take it."""
         with self._lock:
             self._check_free(device)
             job = self.store.create(kind, device, request)
@@ -142,10 +172,27 @@ class JobManager:
             thread = threading.Thread(target=self._run, args=(job, ctx, work), name=f"job-{job['id']}", daemon=True)
             self._running[device] = _Running(job, ctx, thread)
         thread.start()
-        return self.store.get(job["id"]) or job
+        return self.get(job["id"]) or job
+
+    @contextlib.contextmanager
+    def reserve(self, device: str, holder: str) -> Iterator[None]:
+        """Hold ``device`` for a request (``holder``: what it does, for the 409 of anyone else) while the
+        block runs: :class:`Busy` when a job or another request holds it; checked and taken at once."""
+        with self._lock:
+            self._check_free(device)
+            self._held[device] = holder
+        try:
+            yield
+        finally:
+            with self._lock:
+                self._held.pop(device, None)
 
     def _run(self, job: dict[str, Any], ctx: JobContext, work: Work) -> None:
-        self.store.update(job["id"], status="running", started_utc=now_utc())
+        try:
+            self.store.update(job["id"], status="running", started_utc=now_utc())
+        except HistoryError as exc:  # a job whose start is not in the history does not run
+            self._finish(ctx, {"status": "failed", "error": f"not started: {exc}", "finished_utc": now_utc()})
+            return
         self.hub.job(ctx.device, ctx.live())
         values: dict[str, Any]
         try:
@@ -168,22 +215,68 @@ class JobManager:
             values["status"] = ctx.stop[0]  # the operator's stop is why it ended, whatever the work made of it
             values["error"] = ctx.stop[1]
         values.update(finished_utc=now_utc(), message=ctx.message)
-        try:
-            self.store.update(job["id"], **values)
-        finally:
-            with self._lock:
-                self._running.pop(ctx.device, None)
-            self.hub.job(ctx.device, None)
+        self._finish(ctx, values)
+
+    def _finish(self, ctx: JobContext, values: dict[str, Any]) -> None:
+        """Write the job's end, then free its device; while the write fails, the job keeps the device and
+        shows ``failed``, and the write is tried again every :data:`RETRY_WRITE_S`."""
+        with self._lock:
+            entry = self._running.get(ctx.device)
+        while True:
+            try:
+                self.store.update(ctx.job_id, **values)
+                break
+            except Exception as exc:  # a full disk (HistoryError), or anything else the end could not be written for
+                log.error("job %s: its end is not in the history yet: %s", ctx.job_id, exc)
+                if entry is not None:
+                    with self._lock:
+                        entry.unsaved, entry.unsaved_because = dict(values), str(exc)
+                if self._closing.wait(RETRY_WRITE_S):
+                    return  # the service is going away: the next start marks the job interrupted
+        with self._lock:
+            self._running.pop(ctx.device, None)
+        self.hub.job(ctx.device, None)
 
     def check_free(self, device: str) -> None:
-        """:class:`Busy` when a job holds ``device`` (for work on it that is a request, not a job)."""
+        """:class:`Busy` when a job or a request holds ``device``."""
         with self._lock:
             self._check_free(device)
 
     def _check_free(self, device: str) -> None:
         running = self._running.get(device)
         if running is not None:
-            raise Busy(device, self.store.get(running.job["id"]) or running.job)
+            raise Busy(device, self._shown(running))
+        if device in self._held:
+            raise Busy(device, None, self._held[device])
+
+    def _shown(self, r: _Running) -> dict[str, Any]:
+        """Job ``r`` as the history would show it, with what could not be written over it."""
+        try:
+            job = self.store.get(r.job["id"]) or dict(r.job)
+        except HistoryError:
+            job = dict(r.job)
+        if r.unsaved is not None:
+            job = {**job, **_shown_end(r.unsaved, r.unsaved_because)}
+        return job
+
+    def get(self, job_id: int) -> dict[str, Any] | None:
+        """Job ``job_id`` as the history holds it, or, while its end cannot be written, as it is."""
+        job = self.store.get(job_id)
+        return self._overlaid([job])[0] if job is not None else None
+
+    def history(self, **query: Any) -> list[dict[str, Any]]:
+        """:meth:`JobStore.list` with the ends not yet written shown as they are."""
+        return self._overlaid(self.store.list(**query))
+
+    def _overlaid(self, jobs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        with self._lock:
+            unsaved = {r.job["id"]: r for r in self._running.values() if r.unsaved is not None}
+        return [
+            {**job, **_shown_end(unsaved[job["id"]].unsaved or {}, unsaved[job["id"]].unsaved_because)}
+            if job["id"] in unsaved
+            else job
+            for job in jobs
+        ]
 
     def running(self) -> dict[str, int]:
         """Device -> the id of the job that holds it."""
@@ -199,9 +292,10 @@ class JobManager:
         return None
 
     def cancel(self, job_id: int, reason: str = "cancelled by the operator") -> bool:
-        """Ask job ``job_id`` to stop (False when it is not running)."""
+        """Ask job ``job_id`` to stop (False when it is not running: it ended, even if its end is not
+        written yet)."""
         with self._lock:
-            found = next((r for r in self._running.values() if r.job["id"] == job_id), None)
+            found = next((r for r in self._running.values() if r.job["id"] == job_id and r.unsaved is None), None)
         if found is None:
             return False
         found.ctx.request_stop("cancelled", reason)
@@ -216,9 +310,26 @@ class JobManager:
         return [r.job["id"] for r in running]
 
     def join(self, timeout_s: float) -> None:
-        """Wait for the running jobs to end (at shutdown, after they were asked to stop)."""
+        """Wait for the running jobs to end (at shutdown, after they were asked to stop); a job whose end
+        cannot be written stops retrying (the next start marks it interrupted)."""
         deadline = time.monotonic() + timeout_s
+        self._closing.set()
         with self._lock:
             threads = [r.thread for r in self._running.values()]
         for t in threads:
             t.join(max(0.0, deadline - time.monotonic()))
+
+
+def _shown_end(values: dict[str, Any], because: str) -> dict[str, Any]:
+    """A job's end that the history could not take, as the API shows it: ``failed``, and why."""
+    ended = values.get("status", "failed")
+    return {
+        "status": "failed",
+        "finished_utc": values.get("finished_utc"),
+        "error": (
+            f"the history could not be written ({because}); the job ended {ended}"
+            + (f" ({values['error']})" if values.get("error") else "")
+            + "; its device stays reserved until the write succeeds"
+        ),
+        "unsaved": because,
+    }

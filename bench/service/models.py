@@ -3,7 +3,10 @@
 A trial request is the trial spec's TOML (``trials/*.toml``, :mod:`bench.trials.spec`) as JSON,
 with the same ranges (:data:`bench.trials.spec.FIELD_BOUNDS`); unknown fields and NaN are refused
 with a 422 naming the field, and the cross-field checks (a take-off above the altitude limit …)
-are the spec module's own, answered the same way.
+are the spec module's own, answered the same way. Types are strict: a number is not a boolean
+(``"seed": true`` is refused, not taken as seed 1), a boolean is ``true``/``false``, an integer is
+not ``1.0``. Strings a job would store are checked too (:func:`~bench.service.store.check_storable`,
+before a job exists).
 """
 
 from __future__ import annotations
@@ -32,9 +35,10 @@ RECORDING_NAME = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}\.mcap$"
 
 
 class Strict(BaseModel):
-    """Unknown fields and NaN are refused (a subclass's own ``model_config`` is merged with this one)."""
+    """Unknown fields, NaN and loose types (``true`` for a number, ``1`` for a boolean, ``"2"`` for
+    either) are refused (a subclass's own ``model_config`` is merged with this one)."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
 
 
 def _bounded(key: str, description: str) -> Any:
@@ -202,6 +206,7 @@ class RecordingOut(BaseModel):
                     "topics": {"/vehicle/rotors": 795, "/companion/estimate": 60},
                     "duration_s": 15.9,
                     "rrd": False,
+                    "truncated": False,
                 }
             ]
         }
@@ -215,10 +220,16 @@ class RecordingOut(BaseModel):
     topics: dict[str, int] = Field(default_factory=dict)
     duration_s: float | None = None
     rrd: bool = False
+    truncated: bool = Field(
+        False,
+        description="no footer: cut by a crash (`bench recover` makes it whole); a recording a running "
+        "job is still writing is not marked",
+    )
 
     @classmethod
-    def of(cls, listed: ListedRecording, *, rrd: bool) -> RecordingOut:
-        """A recording of the data folder as the list shows it (``rrd``: its .rrd was made)."""
+    def of(cls, listed: ListedRecording, *, rrd: bool, writing: bool = False) -> RecordingOut:
+        """A recording of the data folder as the list shows it (``rrd``: its .rrd was made; ``writing``: a
+        running job writes it, so its missing footer is not yet a cut)."""
         return cls(
             name=listed.name,
             size_bytes=listed.size_bytes,
@@ -228,11 +239,13 @@ class RecordingOut(BaseModel):
             topics=listed.topics,
             duration_s=listed.duration_s,
             rrd=rrd,
+            truncated=listed.truncated and not writing,
         )
 
 
 class CalibrationOut(BaseModel):
-    """A record of the calibration store; ``r2`` is None for a record not fitted here (the paper's gamma)."""
+    """A record of the calibration store; ``r2`` is None for a record not fitted here (the paper's gamma).
+    A record that cannot be read is listed with ``status`` ``damaged``, why in ``damaged``, and no figures."""
 
     model_config = ConfigDict(
         json_schema_extra={
@@ -253,14 +266,31 @@ class CalibrationOut(BaseModel):
     )
 
     name: str
-    gamma_w_per_n1_5: float
+    gamma_w_per_n1_5: float | None
     r2: float | None
     n_points: int
-    status: str
+    status: Literal["accepted", "rejected", "damaged"]
     current: bool
     created_utc: str
     source: str
     stand_id: str
+    damaged: str | None = None
+
+    @classmethod
+    def unreadable(cls, name: str, why: str) -> CalibrationOut:
+        """A record of the store that cannot be read, and why (one line)."""
+        return cls(
+            name=name,
+            gamma_w_per_n1_5=None,
+            r2=None,
+            n_points=0,
+            status="damaged",
+            current=False,
+            created_utc="",
+            source="",
+            stand_id="",
+            damaged=why,
+        )
 
     @classmethod
     def of(cls, entry: StoreEntry) -> CalibrationOut:
@@ -271,7 +301,7 @@ class CalibrationOut(BaseModel):
             gamma_w_per_n1_5=r.gamma_w_per_n1_5,
             r2=r.r2,
             n_points=r.n_points,
-            status=r.status,
+            status="accepted" if r.status == "accepted" else "rejected",
             current=entry.current,
             created_utc=r.created_utc,
             source=r.source,

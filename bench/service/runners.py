@@ -1,6 +1,8 @@
 """What each job does: the same functions the CLI commands call, with the service's progress,
-live state and stop hooks around them. Each ``*_work`` checks its request first (a bad one is a
-422 before any job exists) and returns the job's work function.
+live state and stop hooks around them. Each ``submit_*`` checks its request first - every string
+one SQLite and JSON can hold as given (:func:`~bench.service.store.check_storable`), then the spec
+(a bad one is a 422 before any job exists) - and each ``*_work`` returns the job's work function.
+A job's recording never takes the name of a file that is there already (:func:`~.history.unused`).
 """
 
 from __future__ import annotations
@@ -17,12 +19,14 @@ from bench.connect import open_stand
 from bench.errors import SpecError, UserError
 from bench.service.config import ServiceConfig
 from bench.service.devices import Devices, stand_sample
+from bench.service.history import unused
 from bench.service.jobs import JobContext, JobManager, Work, recording_name
 from bench.service.models import SPEC_NAME, CalibrationRequest, SweepRequest, TrialRequest
-from bench.service.store import JobStore, plain
+from bench.service.store import JobStore, check_storable, plain
 from bench.shipped import SWEEPS, TRIALS
 from bench.tomlspec import read_toml
 from bench.trials.calibration.spec import SweepSpec, load_sweep_spec, parse_sweep_spec
+from bench.trials.calibration.store import rerecord
 from bench.trials.spec import TrialSpec, parse_trial_spec
 from bench.trials.trial import TrialControl, run_trial
 
@@ -68,18 +72,21 @@ def calibration_plot(config: ServiceConfig, job_id: int) -> Path | None:
 # --- starting each kind of job: the request checked in full, then the job -------------------
 def submit_trial(req: TrialRequest, devices: Devices, jobs: JobManager) -> dict[str, Any]:
     """Start a hover or grasp trial as a job on the vehicle."""
+    check_storable(req.model_dump(exclude_none=True))
     spec, work = trial_work(req, devices, jobs.store)
     return jobs.start(spec.kind, "vehicle", {"spec": spec.to_dict(), **req.model_dump(exclude_none=True)}, work)
 
 
 def submit_calibration(req: CalibrationRequest, devices: Devices, jobs: JobManager) -> dict[str, Any]:
     """Start a stand sweep and its fit as a job on the stand."""
+    check_storable(req.model_dump(exclude_none=True))
     _spec, work = calibration_work(req, devices, jobs.store)
     return jobs.start("calibration", "stand", req.model_dump(exclude_none=True), work)
 
 
 def submit_sweep(req: SweepRequest, devices: Devices, jobs: JobManager) -> dict[str, Any]:
     """Start the hover grid (lockstep simulation) as a job on the simulator."""
+    check_storable(req.model_dump(exclude_none=True))
     _grid, work = grid_work(req, devices)
     return jobs.start("sweep", "simulator", req.model_dump(exclude_none=True), work)
 
@@ -109,9 +116,9 @@ def trial_work(req: TrialRequest, devices: Devices, store: JobStore) -> tuple[Tr
     def work(ctx: JobContext) -> tuple[str, dict[str, Any]]:
         control = TrialControl()
         ctx.on_stop(lambda reason, estop: control.estop(reason) if estop else control.abort(reason))
-        record = devices.config.recordings / recording_name(ctx.job_id, f"{spec.kind}.mcap")
+        record = unused(devices.config.recordings / recording_name(ctx.job_id, f"{spec.kind}.mcap"))
         record.parent.mkdir(parents=True, exist_ok=True)
-        store.update(ctx.job_id, recording=record.name)
+        store.update(ctx.job_id, recording=record.name)  # written before the recording is begun
         sim_params = devices.sim_params if connect is None and devices.sim_params.is_file() else None
 
         def live(sample: dict[str, Any]) -> None:
@@ -174,6 +181,8 @@ def calibration_work(req: CalibrationRequest, devices: Devices, store: JobStore)
         summary = outcome.summary()
         summary["recording"] = _into_recordings(outcome.recording_path, devices, ctx.job_id)
         store.update(ctx.job_id, recording=summary["recording"])
+        if outcome.record_path is not None and summary["recording"]:  # the record names where the file is now
+            rerecord(outcome.record_path, devices.config.recordings / str(summary["recording"]))
         summary["plot"] = f"/api/jobs/{ctx.job_id}/plot" if outcome.plot_path else None
         for key in ("record", "plateaus_csv"):
             summary[key] = Path(str(summary[key])).name if summary.get(key) else None
@@ -213,7 +222,7 @@ def _into_recordings(path: Path | None, devices: Devices, job_id: int) -> str | 
     """Move a job's recording into the recordings folder (where the API lists it); its new name."""
     if path is None or not path.is_file():
         return None
-    target = devices.config.recordings / recording_name(job_id, path.name)
+    target = unused(devices.config.recordings / recording_name(job_id, path.name))
     target.parent.mkdir(parents=True, exist_ok=True)
     path.replace(target)
     return target.name

@@ -9,13 +9,14 @@ from fastapi import APIRouter
 from fastapi import Path as PathParam
 from fastapi.responses import FileResponse
 
+from bench.errors import CalibrationError
 from bench.service import runners
 from bench.service.auth import Operator, Reader
 from bench.service.dependencies import ConfigDep, DevicesDep, ExistingJob, JobsDep
 from bench.service.models import CalibrationOut, CalibrationRequest, JobOut
-from bench.service.problems import P401, P404, P409, P422, HTTPProblem
+from bench.service.problems import P401, P404, P409, P422, P503, HTTPProblem, without_paths
+from bench.trials.calibration.store import StoreEntry, current_record, scan_store
 from bench.trials.calibration.store import make_current as make_record_current
-from bench.trials.calibration.store import store_entries
 
 router = APIRouter(tags=["calibrations"])
 #: a record's name in the store (its file name, ``.toml`` optional)
@@ -27,7 +28,7 @@ RecordName = Annotated[str, PathParam(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127
     status_code=202,
     response_model=JobOut,
     dependencies=[Operator],
-    responses={**P401, **P409, **P422},
+    responses={**P401, **P409, **P422, **P503},
 )
 def start_calibration(req: CalibrationRequest, devices: DevicesDep, jobs: JobsDep) -> dict[str, Any]:
     """Start a thrust-stand sweep and the fit P = gamma f^1.5 (eq 3) as a job on the stand."""
@@ -48,10 +49,18 @@ def job_plot(job: ExistingJob, config: ConfigDep) -> FileResponse:
     return FileResponse(path, media_type="image/png")
 
 
-@router.get("/api/calibrations", response_model=list[CalibrationOut], dependencies=[Reader], responses=P401)
+@router.get("/api/calibrations", response_model=list[CalibrationOut], dependencies=[Reader], responses={**P401, **P422})
 def list_calibrations() -> list[CalibrationOut]:
-    """The store's records (``BENCH_CALIBRATION_DIR``), newest first, and which one is current."""
-    return [CalibrationOut.of(entry) for entry in store_entries()]
+    """The store's records (``BENCH_CALIBRATION_DIR``), newest first, and which one is current; a record that
+    cannot be read is listed after them as ``damaged``, with why (one damaged file hides no good one)."""
+    good, damaged = scan_store()
+    try:
+        current = current_record()
+    except CalibrationError:  # current.toml names a damaged record: it is listed damaged, none is current
+        current = None
+    current_name = current[0].stem if current else None
+    out = [CalibrationOut.of(StoreEntry(path, record, path.stem == current_name)) for path, record in reversed(good)]
+    return out + [CalibrationOut.unreadable(path.stem, without_paths(str(exc))) for path, exc in damaged]
 
 
 @router.post(

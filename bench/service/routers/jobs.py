@@ -8,9 +8,9 @@ from fastapi import APIRouter, Query
 
 from bench.service import runners
 from bench.service.auth import Operator, Reader
-from bench.service.dependencies import ExistingJob, JobsDep, StoreDep, existing_job
+from bench.service.dependencies import ExistingJob, JobsDep, existing_job
 from bench.service.models import JobOut
-from bench.service.problems import P401, P404, P409, P422, HTTPProblem
+from bench.service.problems import P401, P404, P409, P422, P503, HTTPProblem
 
 router = APIRouter(tags=["jobs"])
 #: a job's status or kind in a filter
@@ -23,18 +23,21 @@ def get_specs() -> dict[str, list[str]]:
     return runners.shipped_specs()
 
 
-@router.get("/api/jobs", response_model=list[JobOut], dependencies=[Reader], responses={**P401, **P422})
+@router.get("/api/jobs", response_model=list[JobOut], dependencies=[Reader], responses={**P401, **P422, **P503})
 def list_jobs(
-    store: StoreDep,
+    jobs: JobsDep,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     status: Word = None,
     kind: Word = None,
 ) -> list[dict[str, Any]]:
-    """The history, newest first (it survives a restart; jobs a restart cut short say ``interrupted``)."""
-    return store.list(limit=limit, status=status, kind=kind)
+    """The history, newest first (it survives a restart; jobs a restart cut short say ``interrupted``; a job
+    whose end could not be written yet says ``failed`` and why)."""
+    return jobs.history(limit=limit, status=status, kind=kind)
 
 
-@router.get("/api/jobs/{job_id}", response_model=JobOut, dependencies=[Reader], responses={**P401, **P404, **P422})
+@router.get(
+    "/api/jobs/{job_id}", response_model=JobOut, dependencies=[Reader], responses={**P401, **P404, **P422, **P503}
+)
 def get_job(job: ExistingJob) -> dict[str, Any]:
     """One job: status, progress, its last progress line, the result (a trial's summary, a fit)."""
     return job
@@ -44,10 +47,14 @@ def get_job(job: ExistingJob) -> dict[str, Any]:
     "/api/jobs/{job_id}/cancel",
     response_model=JobOut,
     dependencies=[Operator],
-    responses={**P401, **P404, **P409, **P422},
+    responses={**P401, **P404, **P409, **P422, **P503},
 )
-def cancel_job(job: ExistingJob, jobs: JobsDep, store: StoreDep) -> dict[str, Any]:
+def cancel_job(job: ExistingJob, jobs: JobsDep) -> dict[str, Any]:
     """Ask a running job to stop: a trial lands, a sweep e-stops the stand. It ends ``cancelled``."""
     if not jobs.cancel(job["id"]):
-        raise HTTPProblem(409, f"job {job['id']} is {job['status']}, not running", "job_id")
-    return existing_job(job["id"], store)
+        now = existing_job(job["id"], jobs)
+        if now.get("unsaved"):
+            why = f"job {job['id']} has ended; its end is not in the history yet ({now['unsaved']})"
+            raise HTTPProblem(409, why, "job_id")
+        raise HTTPProblem(409, f"job {job['id']} is {now['status']}, not running", "job_id")
+    return existing_job(job["id"], jobs)

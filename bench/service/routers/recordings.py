@@ -17,9 +17,13 @@ router = APIRouter(tags=["recordings"])
 
 
 @router.get("/api/recordings", response_model=list[RecordingOut], dependencies=[Reader], responses=P401)
-def list_recordings(config: ConfigDep) -> list[RecordingOut]:
-    """The data folder's recordings, newest first, with their metadata and topics."""
-    return [RecordingOut.of(r, rrd=has_rrd(r.path)) for r in listed_recordings(config.recordings)]
+def list_recordings(config: ConfigDep, jobs: JobsDep) -> list[RecordingOut]:
+    """The data folder's recordings, newest first, with their metadata and topics; one cut by a crash says
+    ``truncated``."""
+    return [
+        RecordingOut.of(r, rrd=has_rrd(r.path), writing=jobs.writing(r.name) is not None)
+        for r in listed_recordings(config.recordings)
+    ]
 
 
 @router.get(

@@ -10,7 +10,7 @@ from bench.service import runners
 from bench.service.auth import Operator
 from bench.service.dependencies import DevicesDep, JobsDep
 from bench.service.models import JobOut, SweepRequest, TrialRequest
-from bench.service.problems import P401, P409, P422
+from bench.service.problems import P401, P409, P422, P503
 
 router = APIRouter(tags=["trials"])
 
@@ -20,7 +20,7 @@ router = APIRouter(tags=["trials"])
     status_code=202,
     response_model=JobOut,
     dependencies=[Operator],
-    responses={**P401, **P409, **P422},
+    responses={**P401, **P409, **P422, **P503},
 )
 def start_trial(req: TrialRequest, devices: DevicesDep, jobs: JobsDep) -> dict[str, Any]:
     """Start a hover or grasp trial (the trial spec as JSON) as a job on the vehicle."""
@@ -32,7 +32,7 @@ def start_trial(req: TrialRequest, devices: DevicesDep, jobs: JobsDep) -> dict[s
     status_code=202,
     response_model=JobOut,
     dependencies=[Operator],
-    responses={**P401, **P409, **P422},
+    responses={**P401, **P409, **P422, **P503},
 )
 def start_sweep(req: SweepRequest, devices: DevicesDep, jobs: JobsDep) -> dict[str, Any]:
     """Start the hover grid (lockstep simulation, every core) as a job."""

@@ -161,6 +161,25 @@ def save_record(record: CalibrationRecord, *, activate: bool = False, directory:
     return path
 
 
+def rerecord(path: Path, recording: Path) -> None:
+    """Record ``path`` names ``recording`` as its recording (the file was moved after the fit: ``bench
+    serve`` keeps its jobs' recordings in one folder); its header comment and every other field kept."""
+    text = path.read_text(encoding="utf-8")
+    header = "\n".join(line[2:] if line.startswith("# ") else line[1:] for line in _header_lines(text))
+    doc, _text = read_toml(path, "calibration record", CalibrationError)
+    doc["recording"] = str(recording)
+    write_text_atomic(path, dump_toml(doc, header), CalibrationError, "the calibration record")
+
+
+def _header_lines(text: str) -> list[str]:
+    lines = []
+    for line in text.splitlines():
+        if not line.startswith("#"):
+            break
+        lines.append(line)
+    return lines
+
+
 def load_record(path: str | Path) -> CalibrationRecord:
     """Read a record; ``CalibrationError`` naming the file and field when it is unusable."""
     p = Path(path)
