@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import signal
+import sys
 from pathlib import Path
 from typing import Annotated
 
@@ -112,6 +114,8 @@ def serve(
             typer.echo(f"jobs cut short by the last stop, marked interrupted: {ids}", err=True)
         for note in app.state.history_notes:
             typer.echo(note, err=True)
+        # uvicorn stops on SIGTERM and then raises it again: end as an exit, so the lock is released in order
+        signal.signal(signal.SIGTERM, lambda _sig, _frame: sys.exit(128 + signal.SIGTERM))
         uvicorn.run(app, host=host, port=port, log_level="warning", ws_ping_interval=20.0)
 
 

@@ -25,6 +25,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from bench.errors import BenchError, UserError
@@ -208,6 +209,12 @@ class JobManager:
             values = {"status": ctx.stop[0] if ctx.stop else "cancelled", "error": str(exc)}
         except BenchError as exc:
             values = {"status": "failed", "error": str(exc)}
+        except OSError as exc:  # the machine refused (a full disk, a device gone): said, not a bug's traceback
+            log.error("job %s (%s) failed: %s", job["id"], job["kind"], exc)
+            values = {
+                "status": "failed",
+                "error": f"{exc.strerror or exc}" + (f": {Path(exc.filename).name}" if exc.filename else ""),
+            }
         except Exception as exc:  # the service outlives a bug in a job: it is logged and the job says so
             log.exception("job %s (%s) failed", job["id"], job["kind"])
             values = {"status": "failed", "error": f"internal error: {type(exc).__name__}: {exc}"}

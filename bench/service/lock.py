@@ -67,8 +67,10 @@ def data_lock(data: Path, *, host: str, port: int) -> Iterator[str | None]:
         except OSError as exc:
             why = exc.strerror or exc
             raise UserError(f"--data {data}: cannot write its lock file ({why})", field="data") from None
-        yield stale
-        with contextlib.suppress(OSError):
-            os.ftruncate(fd, 0)  # released in order: what a later start finds written was left by a killed one
+        try:
+            yield stale
+        finally:
+            with contextlib.suppress(OSError):
+                os.ftruncate(fd, 0)  # released in order: what a later start finds written was left by a killed one
     finally:
         os.close(fd)  # releases the flock; the file stays (removing it would race a newcomer's open)

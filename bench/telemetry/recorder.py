@@ -10,6 +10,10 @@ Crash safety: the open chunk is finished and handed to the OS every ``flush_peri
 background thread, and by :meth:`Recorder.write` itself once a flush is ``2 * flush_period_s``
 overdue (a starved thread). With the default 0.1 s, a ``kill -9`` loses at most the last
 ~0.2 s; ``bench recover`` restores the rest. :meth:`Recorder.write` is thread-safe.
+
+A disk that refuses a write (full, gone) never raises out of :meth:`Recorder.write` (a flight's
+telemetry keeps going): the recorder stops writing, counts what it drops, and :meth:`Recorder.close`
+raises one :class:`~bench.errors.RecordingError` saying why, the file cut where the disk refused.
 """
 
 from __future__ import annotations
@@ -57,6 +61,9 @@ class Recorder:
         self._closed = False
         self._period_s = flush_period_s
         self._overdue_at = time.monotonic() + 2 * flush_period_s
+        #: the disk's refusal, once a write failed; messages dropped since
+        self._failed: OSError | None = None
+        self._dropped = 0
         try:
             self._writer.start(library=f"bench/{bench.__version__}")
             for name, data in (metadata or {}).items():
@@ -73,6 +80,9 @@ class Recorder:
 
     def write(self, topic: str, msg: Message, log_time_ns: int | None = None) -> None:
         """Record ``msg`` on ``topic`` (``UnknownTopic`` if not catalogued or of the wrong type)."""
+        if self._failed is not None:  # the disk refused: dropped, and said at close
+            self._dropped += 1
+            return
         channel = self._channels.get(topic)
         if channel is None or channel[0] is not type(msg):
             channel = self._channel_for(topic, msg)
@@ -91,9 +101,14 @@ class Recorder:
         self._writer.add_attachment(name, media_type, bytes(data), log_time_ns=time.time_ns())
 
     def flush(self) -> None:
-        """Finish the open chunk and hand it to the OS (no fsync)."""
+        """Finish the open chunk and hand it to the OS (no fsync); a refusal of the disk stops the recording."""
         self._overdue_at = time.monotonic() + 2 * self._period_s
-        self._writer.flush()
+        if self._failed is not None:
+            return
+        try:
+            self._writer.flush()
+        except OSError as exc:
+            self._failed = exc
 
     def close(self) -> None:
         """Stop the flusher and finish the file (summary, indexes, footer); idempotent."""
@@ -105,9 +120,20 @@ class Recorder:
         self._stop.set()
         self._flusher.join()
         try:
-            self._writer.finish()
+            if self._failed is None:
+                self._writer.finish()
+        except OSError as exc:
+            self._failed = exc
         finally:
-            self._file.close()
+            try:
+                self._file.close()
+            except OSError as exc:
+                self._failed = self._failed or exc
+        if self._failed is not None:
+            raise RecordingError(
+                f"cannot write recording {self.path.name} ({self._failed.strerror or self._failed}): it is cut "
+                f"where the disk refused, {self._dropped} messages after that dropped"
+            )
 
     def __enter__(self) -> Recorder:
         return self

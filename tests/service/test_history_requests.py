@@ -37,9 +37,8 @@ def folders(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> tuple[Path, Path
 
 
 def app_on(data: Path) -> Any:
-    return create_app(
-        ServiceConfig(data=data, token=TOKEN, backend="replay", replay_recording=REPO / "recordings" / "stand_sweep.mcap")
-    )
+    sweep = REPO / "recordings" / "stand_sweep.mcap"
+    return create_app(ServiceConfig(data=data, token=TOKEN, backend="replay", replay_recording=sweep))
 
 
 @pytest.fixture

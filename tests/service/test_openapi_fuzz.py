@@ -69,7 +69,8 @@ def salted(value: Any, data: st.DataObject, *, surrogates: bool = True) -> Any:
         at = data.draw(st.integers(0, len(value)))
         return value[:at] + salt + value[at:]
     if isinstance(value, dict):
-        return {salted(k, data, surrogates=surrogates): salted(v, data, surrogates=surrogates) for k, v in value.items()}
+        pairs = value.items()
+        return {salted(k, data, surrogates=surrogates): salted(v, data, surrogates=surrogates) for k, v in pairs}
     if isinstance(value, list):
         return [salted(v, data, surrogates=surrogates) for v in value]
     return value
