@@ -182,6 +182,31 @@ def make_bad_files(root: Path) -> None:
     (root / "store_implausible" / "huge.toml").write_bytes(
         record.replace(b"gamma_w_per_n1_5 = 8.9", b"gamma_w_per_n1_5 = 1e300")
     )
+    # data folders of `bench serve` in bad states: a damaged job history, one another service owns
+    for name, content in (
+        ("history_empty", b""),
+        ("history_foreign", b"not a database\n" * 64),
+        ("history_damaged", b"SQLite format 3\x00" + bytes(range(256)) * 16),
+    ):
+        (root / name).mkdir()
+        (root / name / "jobs.sqlite").write_bytes(content)
+    (root / "locked").mkdir()
+    _hold_lock(root / "locked", port=8765)
+
+
+#: open files whose flock stands for a running `bench serve` on a data folder (held for the module)
+_HELD_LOCKS: list[int] = []
+
+
+def _hold_lock(data: Path, port: int) -> None:
+    """``data`` owned as a running ``bench serve`` owns it: an flock on ``service.lock`` saying who."""
+    import fcntl
+    import json
+
+    fd = os.open(data / "service.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    os.write(fd, json.dumps({"pid": os.getpid(), "host": "127.0.0.1", "port": port, "since": "now"}).encode())
+    _HELD_LOCKS.append(fd)
 
 
 @pytest.fixture(scope="module")
@@ -568,6 +593,10 @@ CORPUS: list[Case] = [
     C("serve --token short --data sd", "--token", absent=("sd",)),
     C("serve --backend replay --recording {bad}/missing.mcap --data sd", "missing.mcap", absent=("sd",)),
     C("serve --data {bad}/afile", "not a folder"),
+    C("serve --data {bad}/locked", "in use by another bench serve", f"pid {os.getpid()}", ":8765/"),
+    C("serve --data {bad}/history_empty", "history_empty/jobs.sqlite is empty (0 bytes)", "--new-history"),
+    C("serve --data {bad}/history_foreign", "history_foreign/jobs.sqlite is not a job history", "--new-history"),
+    C("serve --data {bad}/history_damaged", "history_damaged/jobs.sqlite", "--new-history"),
 ]
 #: every device command against every bad connection string
 for _command in ("stand identify", "stand tare", "stand monitor", "arms status", "arms scan", "calibrate -o out"):
