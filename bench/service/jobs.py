@@ -309,9 +309,10 @@ class JobManager:
         return True
 
     def estop(self, reason: str = "e-stop") -> list[int]:
-        """Stop every running job as ``stopped`` (its hooks e-stop its devices); returns their ids."""
+        """Stop every running job as ``stopped`` (its hooks e-stop its devices); returns their ids (a job
+        that has ended, its end not yet written, is not running: it is left alone)."""
         with self._lock:
-            running = list(self._running.values())
+            running = [r for r in self._running.values() if r.unsaved is None]
         for r in running:
             r.ctx.request_stop("stopped", reason)
         return [r.job["id"] for r in running]
