@@ -24,6 +24,7 @@ own opener. The grammar is :mod:`bench.devices.uri`'s; the ``sim://`` options of
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import AsyncIterator, Sequence
 from contextlib import asynccontextmanager
@@ -123,21 +124,9 @@ def _start_stand_twin(cs: ConnectionString) -> SimStand | AvrStand:
             )
     except UserError as exc:
         raise BadConnectionString(f"{cs.shown}: {exc}", field=exc.field) from None
-    if firmware == "avr":
-        try:
-            return start_avr_stand(
-                cs.option("link"),
-                seed=cs.int_option("seed", 0, ge=0, le=MAX_SEED),
-                gamma=gamma,
-                idle_w=idle_w,
-                time_scale=time_scale,
-                faults=_stand_fault(cs),
-            )
-        except BadConnectionString:
-            raise
-        except UserError as exc:  # not built, or a fault the board does not take
-            raise BadConnectionString(f"{cs.shown}: {exc}", field=exc.field or "firmware") from None
-    return start_sim_stand(
+    # the Python twin and the AVR board take the same physics and faults
+    start = functools.partial(
+        start_avr_stand if firmware == "avr" else start_sim_stand,
         cs.option("link"),
         seed=cs.int_option("seed", 0, ge=0, le=MAX_SEED),
         gamma=gamma,
@@ -145,6 +134,14 @@ def _start_stand_twin(cs: ConnectionString) -> SimStand | AvrStand:
         time_scale=time_scale,
         faults=_stand_fault(cs),
     )
+    if firmware != "avr":
+        return start()
+    try:
+        return start()
+    except BadConnectionString:
+        raise
+    except UserError as exc:  # not built, or a fault the board does not take
+        raise BadConnectionString(f"{cs.shown}: {exc}", field=exc.field or "firmware") from None
 
 
 def _stand_fault(cs: ConnectionString) -> tuple[SimFault, ...]:
