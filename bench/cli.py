@@ -1,8 +1,9 @@
 """The `bench` command line: one Typer app; each area registers its commands.
 
 Each module in ``bench.commands`` exposes ``register(app)``. Errors the user can cause
-(:class:`bench.errors.UserError`) print one line and exit with status 2. The one global option,
-``--project DIR``, names the project folder (:mod:`bench.project`) for the command it runs.
+(:class:`bench.errors.UserError`) print one line and exit with status 2. The global options:
+``--project DIR`` names the project folder (:mod:`bench.project`) for the command it runs;
+``--verbose`` shows the libraries' logs too (:mod:`bench.logs`: by default they go to a log file).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from typing import Annotated, NoReturn
 
 import typer
 
-from bench import project
+from bench import logs, project
 from bench.errors import UserError
 
 app = typer.Typer(
@@ -38,8 +39,18 @@ def _root(
             f"(default: ${project.PROJECT_ENV}, else the current directory)",
         ),
     ] = None,
+    verbose: Annotated[
+        bool,
+        typer.Option(
+            "--verbose",
+            "-v",
+            help=f"also show the libraries' logs (MAVSDK, pymavlink, uvicorn) on stderr; they always go "
+            f"to the log file (${logs.LOG_ENV}, default ~/.local/state/bench/bench.log)",
+        ),
+    ] = False,
 ) -> None:
     """Test bench for the morphing quadrotor: model, simulation, calibration, trials, logs."""
+    logs.setup(verbose)
     project.choose(project_dir)
     ctx.call_on_close(lambda: project.choose(None))  # the choice lasts as long as the command
     project.check()

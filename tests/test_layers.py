@@ -26,6 +26,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
             "bench.tomlspec",
             "bench.shipped",
             "bench.project",
+            "bench.logs",
         ),
     ),
     ("model", ("bench.model",)),

@@ -102,12 +102,13 @@ def _run(
         companion_link=companion_link,
         progress=lambda line: typer.echo(line, err=True),
     )
+    if summary["aborted"]:  # said first, before any figure
+        typer.echo(f"trial aborted: {summary['aborted']} (the figures are of the flight before the abort)", err=True)
     if as_json:
         typer.echo(json.dumps(summary, indent=2, allow_nan=False, default=_finite))
     else:
         _table(summary)
     if summary["aborted"]:
-        typer.echo(f"trial aborted: {summary['aborted']}", err=True)
         raise typer.Exit(EXIT_ABORTED)
 
 
@@ -119,7 +120,10 @@ def _table(summary: dict[str, Any]) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=f"{summary['kind']} trial, {summary['vehicle']}, seed {summary['seed']}")
+    title = f"{summary['kind']} trial, {summary['vehicle']}, seed {summary['seed']}"
+    if summary["aborted"]:
+        title = f"ABORTED ({summary['aborted']}): {title}, the flight before the abort"
+    table = Table(title=title)
     table.add_column("figure")
     table.add_column("value", justify="right")
 

@@ -171,7 +171,10 @@ class Monitor:
         return out
 
     def progress_line(self, state: VehicleSnapshot | None, now: float) -> str:
-        text = f"{now:6.1f} s  {self.f.phase:24s}"
+        phase = self.f.phase
+        if self.f.aborted is not None and phase != "landed":  # the script is stopped: what flies now is the landing
+            phase = "ABORTED, landing"
+        text = f"{now:6.1f} s  {phase:24s}"
         if state is not None:
             err = math.dist(state.true_pos_ned_m, self.f.spec.hover_ned_m)
             arms = "/".join(f"{math.degrees(t):.0f}" for t in state.theta_meas_rad)

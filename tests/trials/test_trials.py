@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -102,6 +103,23 @@ def test_ctrl_c_lands_names_the_cause_and_exits_3(tmp_path):
     assert "trial aborted: Ctrl-C" in err and "Traceback" not in err
     assert '"aborted": "Ctrl-C"' in out
     assert _complete(record)
+    # while it lands the progress says the trial was aborted, not the phase the script was stopped in
+    after = err[err.index("aborting: Ctrl-C") :].splitlines()
+    assert any("ABORTED, landing" in line for line in after), err
+    assert not any(" hold " in line for line in after[1:]), err
+    # quiet: none of MAVSDK's own log lines ("[07:48:44|Debug] MAVLink: info: Armed ..."), no colour codes
+    assert not re.search(r"\[\d\d:\d\d:\d\d\|", err) and "\x1b[" not in err, err
+
+
+def test_an_aborted_trial_s_table_says_so_in_its_title(capsys):
+    from bench.commands.trial_cmds import _table
+
+    summary = {"kind": "hover", "vehicle": "morphing", "seed": 1, "recording": "r.mcap", "mean_power_w": 700.0}
+    _table({**summary, "aborted": "Ctrl-C"})
+    title = " ".join(capsys.readouterr().out.split("┏")[0].split())  # rich wraps the title to the table
+    assert title.startswith("ABORTED (Ctrl-C)") and "before the abort" in title, title
+    _table({**summary, "aborted": None})
+    assert "ABORTED" not in capsys.readouterr().out
 
 
 def test_spec_errors_name_the_key(tmp_path):

@@ -28,12 +28,14 @@ a refused command raises :class:`bench.errors.VehicleCommandFailed` with MAVSDK'
 from __future__ import annotations
 
 import asyncio
+import logging
 import math
 from collections.abc import AsyncIterator, Callable, Sequence
 from contextlib import AbstractAsyncContextManager, aclosing, nullcontext
 from types import TracebackType
 from typing import Any, Literal
 
+from mavsdk import logging as mavsdk_logging
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk, MavsdkError
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.gripper import GripperAsync
@@ -55,6 +57,32 @@ DEFAULT_URL = "udpin://0.0.0.0:14540"
 def _sample(pv: Any) -> PositionSample:
     p, v = pv.position, pv.velocity
     return PositionSample((p.north_m, p.east_m, p.down_m), (v.north_m_s, v.east_m_s, v.down_m_s))
+
+
+#: MAVSDK's own log (its C++ core, ``[12:00:00|Debug] MAVLink: info: Armed (system_impl.cpp:390)``)
+#: goes to this Python logger, not to the terminal: ``bench --verbose`` shows it (bench/logs.py)
+MAVSDK_LOG = logging.getLogger("mavsdk")
+_MAVSDK_LEVELS = {
+    mavsdk_logging.LogLevel.DEBUG: logging.DEBUG,
+    mavsdk_logging.LogLevel.INFO: logging.INFO,
+    mavsdk_logging.LogLevel.WARN: logging.WARNING,
+    mavsdk_logging.LogLevel.ERROR: logging.ERROR,
+}
+_mavsdk_log_routed = False
+
+
+def _to_python_log(level: mavsdk_logging.LogLevel, message: str, file: str | None, line: int) -> bool:
+    where = f" ({file}:{line})" if file else ""
+    MAVSDK_LOG.log(_MAVSDK_LEVELS.get(level, logging.INFO), "%s%s", message, where)
+    return True  # handled: MAVSDK prints nothing itself
+
+
+def route_mavsdk_log() -> None:
+    """Send MAVSDK's log to :data:`MAVSDK_LOG` from now on (once per process; its callback is global)."""
+    global _mavsdk_log_routed
+    if not _mavsdk_log_routed:
+        mavsdk_logging.log_subscribe(_to_python_log)
+        _mavsdk_log_routed = True
 
 
 class VehicleLink:
@@ -97,6 +125,7 @@ class VehicleLink:
         With a ``recorder``, the commands and the telemetry are recorded until :meth:`close`.
         """
         kind = ComponentType.GROUND_STATION if component == "gcs" else ComponentType.COMPANION_COMPUTER
+        route_mavsdk_log()
         mavsdk = Mavsdk(Configuration.create_with_component_type(kind))
         try:
             await mavsdk.add_any_connection(parse(url, allowed=MAVLINK_SCHEMES).mavsdk_address())
