@@ -27,6 +27,7 @@ REAL_TIME_FLIGHTS = (
     "tests/devices/vehicle/",
     "tests/service/",
     "tests/test_wheel.py",
+    "tests/test_newcomer.py",
 )
 
 

@@ -36,6 +36,7 @@ LONG_FIRST = (
     "tests/devices/vehicle/test_vehicle_recording.py",
     "tests/trials/test_trials.py::test_a_trial_flies_an_outside_simulator",
     "tests/service/test_service_estop.py",
+    "tests/test_newcomer.py",
     "tests/test_wheel.py",
     "tests/sim/mavlink/test_mavsdk_flight.py",
     "tests/service/test_service_flow.py",

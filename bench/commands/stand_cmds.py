@@ -10,13 +10,14 @@ from __future__ import annotations
 import dataclasses
 import datetime as _dt
 import json
+from collections.abc import Callable
 from enum import StrEnum
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from bench import project, shipped
@@ -35,7 +36,11 @@ if TYPE_CHECKING:  # the fit pulls in scipy and matplotlib: import it only when 
     from bench.trials.calibration.calibrate import CalibrationOutcome
 
 DEFAULT_SPEC = shipped.SWEEPS / "default.toml"
-DEFAULT_CONNECT = "sim://?time_scale=20"
+#: a simulated stand's clock, stand seconds per wall second, unless the connection string gives one:
+#: the Python twin's, and the emulated AVR's (simavr keeps about 4x on a loaded 2-core machine)
+SIM_TIME_SCALE = 20.0
+SIM_TIME_SCALE_AVR = 4.0
+DEFAULT_CONNECT = f"sim://?time_scale={SIM_TIME_SCALE:g}"
 EXAMPLES = {
     "serial": "serial:///dev/ttyACM0?baud=1000000",
     "sim": "sim://?seed=1&gamma=8.9&time_scale=20 (the simulated stand; &firmware=avr: its real firmware, emulated)",
@@ -177,6 +182,13 @@ def calibrate(
         return
     connection = _connection(connect, backend, recording)
     cs = accept(connection, READ_SCHEMES)
+    fast = None
+    if cs.scheme == "sim" and cs.option("time_scale") is None:
+        # the simulated stand's clock runs fast unless asked otherwise: the default sweep in seconds, not minutes
+        scale = SIM_TIME_SCALE_AVR if cs.option("firmware") == "avr" else SIM_TIME_SCALE
+        connection += f"{'&' if '?' in connection else '?'}time_scale={scale:g}"
+        cs = accept(connection, READ_SCHEMES)
+        fast = f"simulated stand at {scale:g}x real time (add ?time_scale=1 for real time)"
     spec = _sweep_spec(spec_path, cs.target if cs.scheme == "replay" else None)
     if min_thrust_n is not None:
         spec = dataclasses.replace(spec, min_thrust_n=min_thrust_n)
@@ -184,6 +196,8 @@ def calibrate(
         connection, limits=spec.limits, slew_us_per_s=spec.slew_us_per_s, watchdog_s=spec.watchdog_s
     ) as stand:
         prepare_output(out_dir)  # before the sweep: a run must never end with nowhere to write
+        if fast is not None and not as_json:  # said once the stand is up: a bad string stays one line
+            typer.echo(fast, err=True)
         err = Console(stderr=True)
         with Progress(
             TextColumn("[bold]{task.description}"),
@@ -201,7 +215,7 @@ def calibrate(
                 out_dir,
                 source_path=connection,
                 activate=(cs.scheme == "serial") if activate is None else activate,
-                progress=lambda f, text: bar.update(task, completed=f, step=text),
+                progress=_progress(bar, task, err, quiet=as_json),
                 drop_outliers=drop_outliers,
             )
     _present(outcome, as_json, connection)
@@ -217,6 +231,20 @@ def calibrate(
         typer.echo(f"error: sweep stopped {what}; throttle cut, e-stop latched; {kept}", err=True)
         raise SystemExit(EXIT_STOPPED)  # not typer.Exit: bench.cli runs click with standalone_mode=False
     _refuse_rejected(outcome)
+
+
+def _progress(bar: Progress, task: TaskID, err: Console, *, quiet: bool) -> Callable[[float, str], None]:
+    """The sweep's progress: the bar on a terminal; else one plain line per step (a log, a pipe, CI)."""
+    if err.is_terminal or quiet:
+        return lambda f, text: bar.update(task, completed=f, step=text)
+    last = [""]
+
+    def line(f: float, text: str) -> None:
+        if text != last[0]:
+            last[0] = text
+            err.print(f"{100 * f:5.1f} %  {text}", markup=False, highlight=False)
+
+    return line
 
 
 def _sweep_spec(spec_path: Path | None, replayed: str | None) -> SweepSpec:

@@ -94,6 +94,7 @@ def _run(
         raise UserError(f"--record {out}: is a directory", field="record")
     if not out.parent.is_dir():
         raise UserError(f"cannot create recording {out}: No such file or directory", field="record")
+    typer.echo(_what_it_flies(spec, spec_path), err=True)
     summary = run_trial(
         spec,
         out,
@@ -110,6 +111,23 @@ def _run(
         _table(summary)
     if summary["aborted"]:
         raise typer.Exit(EXIT_ABORTED)
+
+
+def _what_it_flies(spec: Any, spec_path: Path | None) -> str:
+    """The first line of a trial: what it flies, in the spec's own terms (and where it came from)."""
+    payload = (
+        f"{spec.payload_mass_kg:g} kg payload at ({spec.payload_at_m[0]:g}, {spec.payload_at_m[1]:g}) m"
+        if spec.payload_mass_kg > 0
+        else "no payload"
+    )
+    hold = f"{spec.hover_s:g} s hold" if spec.kind == "hover" else f"grab {spec.pickup_mass_kg:g} kg, carry, drop"
+    source = f"spec {spec_path}" if spec_path is not None else "no spec given: the defaults and flags"
+    if spec_path is None and spec.kind == "hover":
+        source += " (the README's 1 kg at 15 cm is trials/hover_offset.toml)"
+    return (
+        f"{spec.kind} trial: {spec.variant.name}, {payload}, {hold} at {spec.takeoff_alt_m:g} m, seed {spec.seed}; "
+        f"{source}"
+    )
 
 
 def _finite(value: object) -> object:

@@ -95,7 +95,7 @@ def test_ctrl_c_lands_names_the_cause_and_exits_3(tmp_path):
     deadline = time.monotonic() + 90
     assert proc.stderr is not None
     for line in proc.stderr:
-        if "hold" in line or time.monotonic() > deadline:
+        if re.match(r"\s*[\d.]+ s  hold ", line) or time.monotonic() > deadline:  # the progress line's phase
             break
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=120)
