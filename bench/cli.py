@@ -58,8 +58,8 @@ def _root(
 
 #: command modules in the order their commands appear in `bench --help`
 COMMAND_MODULES = (
-    "bench.commands.showcase_cmds",  # showcase (make demo)
-    "bench.commands.model_cmds",  # demo, morphology
+    "bench.commands.showcase_cmds",  # showcase and demo, its other name (make demo)
+    "bench.commands.model_cmds",  # paper-grid, morphology
     "bench.commands.telemetry_cmds",  # info, recover
     "bench.commands.replay_cmds",  # replay
     "bench.commands.ulog_cmds",  # import, estimate

@@ -19,7 +19,7 @@ PAYLOAD_CHECKERS = (
     "bench.trials.spec",  # trial specs
     "bench.trials.sweep.grid",  # sweep grids
     "bench.service.models",  # the service's requests
-    "bench.commands.model_cmds",  # bench morphology, bench demo
+    "bench.commands.model_cmds",  # bench morphology, bench paper-grid
     "bench.model.morphology.result",  # the model's own functions
 )
 #: constants that name a payload but bound no input (module -> name, and why)

@@ -1,4 +1,4 @@
-"""CLI commands of the model area: ``bench morphology`` and ``bench demo`` (parse, call, present).
+"""CLI commands of the model area: ``bench morphology`` and ``bench paper-grid`` (parse, call, present).
 
 The solvers are imported inside the commands: they pull in scipy.optimize (~0.4 s), which
 every other ``bench`` command would otherwise pay at start-up.
@@ -40,8 +40,8 @@ NoSpacingOpt = Annotated[bool, typer.Option("--no-spacing", help="Drop the rotor
 
 
 def register(app: typer.Typer) -> None:
-    """Add ``demo`` and ``morphology`` to the app."""
-    app.command("demo")(demo)
+    """Add ``paper-grid`` and ``morphology`` to the app."""
+    app.command("paper-grid")(paper_grid)
     app.command("morphology")(morphology)
 
 
@@ -170,7 +170,7 @@ def _print_result(
     console.print("; ".join(notes))
 
 
-def demo(
+def paper_grid(
     payload_mass: Annotated[float, typer.Option("--payload-mass", help="Payload mass, kg.")] = 1.0,
     no_spacing: NoSpacingOpt = False,
     vehicle: VehicleOpt = None,

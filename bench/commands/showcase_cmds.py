@@ -91,5 +91,6 @@ def _report(s: dict[str, Any]) -> None:
 
 
 def register(app: typer.Typer) -> None:
-    """Add ``showcase`` to the app."""
+    """Add ``showcase`` to the app, and ``demo``, its other name: what `make demo` runs."""
     app.command("showcase")(showcase)
+    app.command("demo", help="The same as `bench showcase` (what `make demo` runs).")(showcase)

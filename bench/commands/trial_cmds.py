@@ -58,6 +58,16 @@ ArmsOpt = Annotated[
 CompanionLinkOpt = Annotated[
     str | None, typer.Option(help="with --arms: the companion's own MAVLink link [default: udpin://0.0.0.0:14541]")
 ]
+#: the spec key each flag sets, spelled as the flag: a bad value is named as the user typed it
+FLAG_OF = {
+    "vehicle": "--vehicle",
+    "solver": "--solver",
+    "firmware": "--firmware",
+    "seed": "--seed",
+    "flight.hover_s": "--duration",
+    "payload.mass_kg": "--payload-mass",
+    "payload.at_m": "--payload-at",
+}
 #: exit status of a trial that ended early for a safety reason (2 is bad input)
 EXIT_ABORTED = 3
 
@@ -78,7 +88,7 @@ def _run(
 
     if spec_path is not None:
         spec_path = shipped.find_spec(spec_path, shipped.TRIALS, "trial spec")
-    spec = load_trial_spec(spec_path, kind=kind, overrides=overrides)
+    spec = load_trial_spec(spec_path, kind=kind, overrides=overrides, spelled=FLAG_OF)
     from bench.devices.uri import MAVLINK_SCHEMES, parse
 
     if connect is not None:

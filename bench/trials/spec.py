@@ -220,11 +220,18 @@ def check_spec(spec: TrialSpec) -> TrialSpec:
     return spec
 
 
-def load_trial_spec(path: str | Path | None, *, kind: str, overrides: dict[str, Any] | None = None) -> TrialSpec:
+def load_trial_spec(
+    path: str | Path | None,
+    *,
+    kind: str,
+    overrides: dict[str, Any] | None = None,
+    spelled: dict[str, str] | None = None,
+) -> TrialSpec:
     """The spec of ``path`` (None: the defaults) for a ``kind`` trial.
 
     ``overrides`` (the command's flags) are keyed as in the file, ``"payload.mass_kg"`` or ``"seed"``;
-    None values are left out. They are checked as the file's values are.
+    None values are left out. They are checked as the file's values are, and a bad one is named as
+    ``spelled`` spells its key (``{"payload.mass_kg": "--payload-mass"}``: the flag the user typed).
     """
     data: dict[str, Any] = {}
     source = "defaults"
@@ -242,6 +249,12 @@ def load_trial_spec(path: str | Path | None, *, kind: str, overrides: dict[str, 
     try:
         return parse_trial_spec(data, kind=kind)
     except SpecError as exc:
+        field = exc.field or ""
+        for key, flag in (spelled or {}).items():
+            given = (overrides or {}).get(key) is not None
+            if given and (field == key or field.startswith(key + "[")) and str(exc).startswith(field):
+                named = flag + field[len(key) :]
+                raise SpecError(named + str(exc)[len(field) :], field=named) from None
         raise SpecError(f"{source}: {exc}", field=exc.field) from None
 
 

@@ -70,9 +70,9 @@ def test_the_x_column_says_it_cannot_hover_instead_of_showing_numbers() -> None:
 
 
 def test_demo_refuses_a_grid_it_cannot_carry_and_shows_one_it_can() -> None:
-    refused = runner.invoke(app, ["demo", "--payload-mass", "3"])
+    refused = runner.invoke(app, ["paper-grid", "--payload-mass", "3"])
     assert refused.exit_code == 1 and isinstance(refused.exception, InfeasiblePayload)  # main(): status 2
     assert "1 of 15 cases" in str(refused.exception) and "(diag 20 cm)" in str(refused.exception)
     assert refused.output == ""
-    shown = runner.invoke(app, ["demo", "--payload-mass", "1"], env={"COLUMNS": "200"})
+    shown = runner.invoke(app, ["paper-grid", "--payload-mass", "1"], env={"COLUMNS": "200"})
     assert shown.exit_code == 0 and "X cannot hover" not in shown.output

@@ -1,4 +1,4 @@
-"""`bench morphology` and `bench demo`: output, JSON keys, and one-line errors with exit status 2."""
+"""`bench morphology` and `bench paper-grid`: output, JSON keys, and one-line errors with exit status 2."""
 
 from __future__ import annotations
 
@@ -83,7 +83,7 @@ def test_table_output_names_the_figures():
 
 
 def test_demo_covers_the_paper_grid():
-    result = runner.invoke(app, ["demo", "--payload-mass", "0.8"])
+    result = runner.invoke(app, ["paper-grid", "--payload-mass", "0.8"])
     assert result.exit_code == 0, result.output
     rows = [ln for ln in result.output.splitlines() if ln.strip().startswith(("+x", "+y", "diag"))]
     assert len(rows) == 15
