@@ -14,7 +14,7 @@ from rich.table import Table
 
 from bench.commands.ulog_cmds import PARTIAL_HELP, as_recording
 from bench.errors import CorruptRecording, TruncatedRecording
-from bench.telemetry.reader import RecordingSummary, open_recording
+from bench.telemetry.reader import RecordingSummary, TopicSummary, open_recording
 from bench.telemetry.recover import recover
 
 _METADATA_VALUE_WIDTH = 60
@@ -127,6 +127,19 @@ def _utc(t_ns: int) -> str:
     return _dt.datetime.fromtimestamp(t_ns * 1e-9, _dt.UTC).isoformat(timespec="milliseconds")
 
 
+#: a topic whose messages all fall within this share of the recording came in a burst (a parameter
+#: list read at connect, say): a mean rate over it would read as a stream
+BURST_SHARE = 0.25
+
+
+def _rate_cell(t: TopicSummary, duration_s: float) -> str:
+    """The topic's mean rate, or for a burst what it was: its count over its own span, not a rate."""
+    span_s = (t.last_ns - t.first_ns) * 1e-9
+    if t.count > 1 and duration_s > 0 and span_s < BURST_SHARE * duration_s:
+        return f"- ({t.count} within {span_s:.2g} s)"
+    return f"{t.rate_hz:.1f}"
+
+
 def _print_summary(summary: RecordingSummary) -> None:
     console = Console()
     console.print(summary.path, style="bold", markup=False, highlight=False)
@@ -134,7 +147,7 @@ def _print_summary(summary: RecordingSummary) -> None:
     console.print(f"  {summary.message_count} messages, {summary.duration_s:.3f} s{span}", soft_wrap=True)
     topics = Table("topic", "message type", "count", "rate (Hz)", box=None, pad_edge=False)
     for t in summary.topics.values():
-        topics.add_row(t.topic, t.message_type, str(t.count), f"{t.rate_hz:.1f}")
+        topics.add_row(t.topic, t.message_type, str(t.count), _rate_cell(t, summary.duration_s))
     console.print(topics)
     for name, values in summary.metadata.items():
         console.print(f"metadata {name}", style="bold", markup=False, highlight=False)

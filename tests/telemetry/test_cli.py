@@ -243,3 +243,17 @@ def test_info_finds_a_damaged_chunk_the_summary_does_not_show(tmp_path: Path) ->
     assert bench("recover", flipped, "-o", fixed).returncode == 0
     again = bench("info", fixed, "--json")
     assert again.returncode == 0 and json.loads(again.stdout)["message_count"] == 30
+
+
+def test_info_gives_a_burst_its_count_and_span_not_a_rate(tmp_path: Path) -> None:
+    """80 messages in 0.4 s of a 30 s recording are not an 188 Hz stream (issue 27)."""
+    path = tmp_path / "burst.mcap"
+    with Recorder(path) as rec:
+        for i in range(301):  # 10 Hz for 30 s
+            rec.write("/stand/sample", sample_message("/stand/sample", i), log_time_ns=T0_NS + i * 100_000_000)
+        for i in range(80):  # a parameter list read at connect: 80 in 0.4 s
+            rec.write("/mavlink", sample_message("/mavlink", i), log_time_ns=T0_NS + 10**9 + i * 5_000_000)
+    out = bench("info", path).stdout
+    rows = {line.split()[0]: line for line in out.splitlines() if line.startswith("/")}
+    assert rows["/stand/sample"].split()[-1] == "10.0"
+    assert "(80 within 0.4 s)" in rows["/mavlink"] and "Hz" not in rows["/mavlink"], out
