@@ -4,7 +4,7 @@
 
     .venv/bin/pip install 'playwright>=1.40,<2'     # the Python package only: the browser is Debian's
     apt-get install -y chromium
-    .venv/bin/python scripts/dashboard_screenshot.py recordings/grasp_drop.mcap -o docs/flight-dashboard.png --at 9.5
+    .venv/bin/python scripts/dashboard_screenshot.py recordings/grasp_drop.mcap -o docs/flight-dashboard.png --at 26
     .venv/bin/python scripts/dashboard_screenshot.py recordings/stand_sweep.mcap -o docs/stand-dashboard.png
 
 Serves the recording(s) with ``bench replay REC... --web`` on a free port, opens the web viewer in

@@ -49,7 +49,7 @@ def _panels() -> list[rrb.BlueprintPart]:
 def flight(roots: Sequence[str] = ("",)) -> rrb.Blueprint:
     """The flight dashboard for the runs under ``roots``."""
     scene = rrb.Spatial3DView(
-        name="vehicle (world NED, body FRD)",
+        name="vehicle (world NED, body FRD): CoG truth grey, estimate orange; setpoint pink",
         origin="/",
         contents=_paths(roots, L.WORLD),
         # from behind-left and above the hover point (NED: up is -z), following the first run's vehicle

@@ -318,17 +318,19 @@ def _mass_properties(run: Run, s: RunStyle, out: Conversion) -> None:
             Columns(mass_path, rr.Scalars, times, {"scalars": mass}, source=topic),
             Columns(cog_path, rr.Scalars, times, {"scalars": cog[:, :2]}, source=topic),
             Columns(marker_path, rr.Points3D, times, {"positions": cog}, source=topic),
-            _series(mass_path, [f"mass {what}"], [color], s),
+            # the estimates are points, one per estimate: a line between two sparse estimates would
+            # draw a ramp the companion never estimated; the truth is a line (it is sampled densely)
+            _series(mass_path, [f"mass {what}"], [color], s, points=what == "estimate"),
             _series(
                 cog_path,
                 [f"CoG x {what}", f"CoG y {what}"],
                 list(style.AXIS_COLORS[:2]) if what == "truth" else [style.lighter(c) for c in style.AXIS_COLORS[:2]],
                 s,
+                points=what == "estimate",
             ),
-            Static(
-                marker_path,
-                rr.Points3D.from_fields(colors=[s.color(color)], radii=[0.012], labels=[s.name(f"CoG {what}")]),
-            ),
+            # no text label: the truth and a good estimate sit a few mm apart and their labels would
+            # overprint each other and the setpoint's; the 3-D view's title names the colours
+            Static(marker_path, rr.Points3D.from_fields(colors=[s.color(color)], radii=[0.012])),
         )
         if payload_drawn:
             continue
@@ -383,7 +385,7 @@ def _setpoint(run: Run, s: RunStyle, out: Conversion) -> None:
         ),
         Static(
             L.SETPOINT,
-            rr.Points3D.from_fields(colors=[s.color(style.SETPOINT)], radii=[0.015], labels=[s.name("setpoint")]),
+            rr.Points3D.from_fields(colors=[s.color(style.SETPOINT)], radii=[0.015]),
         ),
     )
 
