@@ -184,12 +184,16 @@ def plot_thrust(rows: Sequence[Row], grid: HoverGrid, path: Path) -> Path:
     return _save(fig, path)
 
 
+#: the position-error differences are drawn linear within this many mm of zero, logarithmic beyond
+DIFF_LINEAR_MM = 0.5
+
+
 def plot_position_error(rows: Sequence[Row], grid: HoverGrid, path: Path) -> Path:
     directions = _directions(rows, grid)
     fig, axes = plt.subplots(
         2,
         len(directions),
-        figsize=(4.6 * len(directions), 7.4),
+        figsize=(4.6 * len(directions), 8.2),
         sharex=True,
         squeeze=False,
         gridspec_kw={"height_ratios": [3, 2]},
@@ -209,11 +213,26 @@ def plot_position_error(rows: Sequence[Row], grid: HoverGrid, path: Path) -> Pat
         ax_d.axhline(0.0, color="0.5", lw=1)
         ax_d.set_xlabel("payload offset (cm)")
         ax_d.grid(alpha=0.3)
-    axes[0][0].set_ylabel(f"RMS 3-D position error, last {grid.hold_s:g} s (cm)")
-    axes[1][0].set_ylabel("difference on the same seed (mm)")
-    for ax in (axes[0][0], axes[1][0]):
-        if ax.get_legend_handles_labels()[0]:  # one variant alone has no differences to show
-            ax.legend(fontsize=7, loc="upper left")
+        # a crash-bound hold (10 cm of error) beside holds that differ by tenths of a millimetre: on a
+        # linear axis the one flattens the others, so the error is drawn on a log axis and the
+        # differences on a symmetric log axis, linear within +-DIFF_LINEAR_MM
+        ax.set_yscale("log")
+        ax_d.set_yscale("symlog", linthresh=DIFF_LINEAR_MM)
+    axes[0][0].set_ylabel(f"RMS 3-D position error, last {grid.hold_s:g} s (cm, log)")
+    axes[1][0].set_ylabel(f"difference on the same seed (mm, linear within +-{DIFF_LINEAR_MM:g})")
+    # the legends below the plots, never over a bar
+    for row, ax in ((0, axes[0][0]), (1, axes[1][0])):
+        handles, labels = ax.get_legend_handles_labels()
+        if handles:  # one variant alone has no differences to show
+            axes[row][len(directions) // 2].legend(
+                handles,
+                labels,
+                fontsize=7,
+                loc="upper center",
+                bbox_to_anchor=(0.5, -0.13 if row else -0.04),
+                ncol=len(labels),
+                frameon=False,
+            )
     return _save(fig, path)
 
 
