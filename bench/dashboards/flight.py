@@ -189,6 +189,8 @@ def _arms(run: Run, s: RunStyle, out: Conversion) -> None:
         Static(L.ARMS, rr.LineStrips3D.from_fields(colors=colors, radii=[0.008] * 4)),
         Static(L.THRUST, rr.Arrows3D.from_fields(colors=colors, radii=[0.005] * 4)),
     )
+    if not run.has("/arms/state") and run.live:  # the servos' first state may be on its way
+        return
     if not run.has("/arms/state"):
         _missing(out, "/arms/state", "the arm angle series are; the arms are drawn in the X configuration")
         rotors = rotor_positions_body_m(X_CONFIG_RAD, width_m, arm_m)

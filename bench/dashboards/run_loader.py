@@ -25,7 +25,7 @@ from bench.devices.vehicle.params_file import parse_params
 from bench.errors import ParamError, SpecError
 from bench.model.vehicle import VehicleSpec
 from bench.telemetry.metadata import PARAMS_MEDIA_TYPE
-from bench.telemetry.reader import Recording, TopicMessages, open_recording
+from bench.telemetry.reader import TopicMessages, open_recording
 from bench.vehicles import load_vehicle, parse_vehicle
 
 M = TypeVar("M", bound=Message)
@@ -52,6 +52,9 @@ class Run:
     notes: list[str] = field(default_factory=list)
     #: sample times are shifted by this much (the alignment event's sample time), ns
     shift_ns: int = 0
+    #: a batch of a recording still being made (``bench trial --live``): a topic it lacks may come
+    #: later, so the converters draw no stand-in for it
+    live: bool = False
     _stamps: dict[str, IntArray] = field(default_factory=dict, repr=False)
     _zero_ns: int | None = field(default=None, repr=False)
 
@@ -128,8 +131,26 @@ def load_run(path: str | Path, topics: set[str] | None = None, label: str | None
         vehicle=vehicle,
         gamma_w_per_n1_5=_gamma(metadata, vehicle, notes),
         metadata=metadata,
-        params=_params(recording, notes),
+        params=_params(recording.attachments, notes),
         notes=notes,
+    )
+
+
+def live_run(path: Path, metadata: dict[str, dict[str, str]], attachments: dict[str, tuple[str, bytes]]) -> Run:
+    """A run with no messages yet, of a recording being written with this metadata and these
+    attachments: each live batch is a copy of it with its topics (:func:`dataclasses.replace`)."""
+    notes: list[str] = []
+    vehicle = _vehicle(metadata, notes)
+    return Run(
+        path=path,
+        label=path.stem,
+        topics={},
+        vehicle=vehicle,
+        gamma_w_per_n1_5=_gamma(metadata, vehicle, notes),
+        metadata=metadata,
+        params=_params(attachments, notes),
+        notes=notes,
+        live=True,
     )
 
 
@@ -160,9 +181,9 @@ def _gamma(metadata: dict[str, dict[str, str]], vehicle: VehicleSpec, notes: lis
     return vehicle.rotor.gamma_w_per_n1_5
 
 
-def _params(recording: Recording, notes: list[str]) -> dict[str, float]:
+def _params(attachments: dict[str, tuple[str, bytes]], notes: list[str]) -> dict[str, float]:
     """The first attached PX4 .params file, as name -> value."""
-    for name, (media_type, data) in recording.attachments.items():
+    for name, (media_type, data) in attachments.items():
         if media_type != PARAMS_MEDIA_TYPE:
             continue
         try:

@@ -14,12 +14,18 @@ overdue (a starved thread). With the default 0.1 s, a ``kill -9`` loses at most 
 A disk that refuses a write (full, gone) never raises out of :meth:`Recorder.write` (a flight's
 telemetry keeps going): the recorder stops writing, counts what it drops, and :meth:`Recorder.close`
 raises one :class:`~bench.errors.RecordingError` saying why, the file cut where the disk refused.
+
+A *tap* (:meth:`Recorder.tap`) is handed every message written (its bytes, as written), on the
+writer's thread: a live view (``bench trial --live``) puts it on a queue of its own and returns.
+A tap that raises is dropped with one log line; the recording goes on.
 """
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from types import TracebackType
 
@@ -31,7 +37,11 @@ from bench.telemetry.mcap_writer import ChunkWriter
 from bench.telemetry.schemas import ENCODING, schema_data
 from bench.telemetry.topics import catalogue_entry
 
+log = logging.getLogger(__name__)
+
 Metadata = dict[str, dict[str, str]]
+#: what a tap is handed: topic, message class, the serialized message, log time (ns); it must return at once
+Tap = Callable[[str, type[Message], bytes, int], None]
 #: attachment name -> (media type, bytes)
 Attachments = dict[str, tuple[str, bytes]]
 
@@ -64,6 +74,10 @@ class Recorder:
         #: the disk's refusal, once a write failed; messages dropped since
         self._failed: OSError | None = None
         self._dropped = 0
+        #: the metadata records and attachments written (a tap's reader wants them: the vehicle, the params)
+        self.metadata: Metadata = {}
+        self.attachments: Attachments = {}
+        self._tap: Tap | None = None
         try:
             self._writer.start(library=f"bench/{bench.__version__}")
             for name, data in (metadata or {}).items():
@@ -80,25 +94,40 @@ class Recorder:
 
     def write(self, topic: str, msg: Message, log_time_ns: int | None = None) -> None:
         """Record ``msg`` on ``topic`` (``UnknownTopic`` if not catalogued or of the wrong type)."""
-        if self._failed is not None:  # the disk refused: dropped, and said at close
-            self._dropped += 1
-            return
-        channel = self._channels.get(topic)
-        if channel is None or channel[0] is not type(msg):
-            channel = self._channel_for(topic, msg)
         if log_time_ns is None:
             log_time_ns = time.time_ns()
-        self._writer.add_message(channel[1], log_time_ns, msg.SerializeToString(), log_time_ns)
-        if time.monotonic() >= self._overdue_at:
-            self.flush()
+        data = msg.SerializeToString()
+        if self._failed is not None:  # the disk refused: dropped, and said at close
+            self._dropped += 1
+        else:
+            channel = self._channels.get(topic)
+            if channel is None or channel[0] is not type(msg):
+                channel = self._channel_for(topic, msg)
+            self._writer.add_message(channel[1], log_time_ns, data, log_time_ns)
+            if time.monotonic() >= self._overdue_at:
+                self.flush()
+        tap = self._tap
+        if tap is not None:
+            try:
+                tap(topic, type(msg), data, log_time_ns)
+            except Exception:
+                self._tap = None
+                log.exception("the recorder's tap failed and was dropped; the recording goes on")
+
+    def tap(self, tap: Tap | None) -> None:
+        """Hand every message written from now on to ``tap`` too (None: no more)."""
+        self._tap = tap
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         """Write a metadata record; values are converted with ``str``."""
-        self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
+        record = {str(k): str(v) for k, v in data.items()}
+        self._writer.add_metadata(name, record)
+        self.metadata[name] = record
 
     def add_attachment(self, name: str, media_type: str, data: bytes) -> None:
         """Attach a file (a .params file, a calibration, a spec) to the recording."""
         self._writer.add_attachment(name, media_type, bytes(data), log_time_ns=time.time_ns())
+        self.attachments[name] = (media_type, bytes(data))
 
     def flush(self) -> None:
         """Finish the open chunk and hand it to the OS (no fsync); a refusal of the disk stops the recording."""

@@ -85,6 +85,7 @@ def fly_lockstep(
     progress: Progress | None = None,
     on_step: Callable[[Step], None] | None = None,
     prior: WindowEstimate | None = None,
+    on_recorder: Callable[[Recorder], None] | None = None,
 ) -> LockstepFlight:
     """Fly ``spec`` in lockstep on the simulated bench of :func:`~bench.trials.spec.sim_spec_for`.
 
@@ -94,7 +95,8 @@ def fly_lockstep(
     paper's): the companion keeps the paper's model, and the summary (its truth, its power by the
     rotors' own law) is the plant's. ``prior`` is an estimate carried over from an earlier flight
     (:meth:`Companion.prime`): the arms go to its morphology and the model is pushed on the ground,
-    before the script arms (at most :data:`PRIME_TIMEOUT_S` of simulated time).
+    before the script arms (at most :data:`PRIME_TIMEOUT_S` of simulated time). ``on_recorder(rec)``
+    gets the recorder (with ``record``) before anything is recorded, as in :func:`bench.trials.trial.run_trial`.
     """
     sim = build_sim(sim_spec_for(spec, params=params, noise=noise, links=(), plant=plant))
     vehicle = sim.vehicle
@@ -104,6 +106,8 @@ def fly_lockstep(
     f = Flight(spec, clock=lambda: vehicle.time_s)
     t0_ns = time.time_ns()
     with _recorder(record, {"trial": spec.kind, "runner": "lockstep", **spec.to_dict()}) as rec:
+        if rec is not None and on_recorder is not None:
+            on_recorder(rec)
         loop = LockstepCompanion(companion, on_step=on_step, recorder=rec, t0_ns=t0_ns)
         task: list[asyncio.Task[Any]] = []
 

@@ -152,6 +152,7 @@ def run_trial(
     control: TrialControl | None = None,
     live: Live | None = None,
     sim_params: Path | None = None,
+    on_recorder: Callable[[Recorder], None] | None = None,
 ) -> dict[str, Any]:
     """Fly ``spec``, record to ``record``; the summary (``aborted`` set if it ended early).
 
@@ -163,11 +164,15 @@ def run_trial(
     trial from another thread; ``live(sample)`` gets the monitor's view of the flight each tick
     (:data:`MONITOR_HZ`), on the trial's own thread: it must return at once. ``sim_params`` is a
     ``.params`` file the simulated autopilot starts with (its parameter memory) instead of the firmware's.
+    ``on_recorder(rec)`` is called with the flight's recorder before anything is recorded (``--live``
+    taps it there: :class:`bench.dashboards.live.LiveView`).
     """
     started_s, started_ns = time.monotonic(), time.time_ns()
     f = Flight(spec, clock=lambda: time.monotonic() - started_s)
     companions: list[Companion] = []
     with flight_recorder(record, {"trial": spec.kind, **spec.to_dict()}) as rec:
+        if on_recorder is not None:
+            on_recorder(rec)
         where = _Bench(connect, arms, companion_link or DEFAULT_COMPANION_LINK, sim_params)
         asyncio.run(_run(f, rec, where, progress, companions, on_phase, control, live))
         summary = trial_summary(load_vehicle(), f, companions[0] if companions else None, companion_t0_s=started_s)

@@ -1,0 +1,271 @@
+"""``bench trial --live``: a flight streamed to a Rerun viewer while it is recorded, by the replay's converter.
+
+::
+
+    live = LiveView("web")                    # or "spawn" (the native viewer); save= also writes an .rrd
+    url = live.open()                         # the page's URL (web), None (spawn)
+    with flight_recorder(...) as rec:
+        live.attach(rec)                      # every message the recorder writes is tapped
+        ...                                   # fly
+    live.close()                              # the rest sent; one line of what was sent and dropped
+
+The recorder hands each message it writes to :meth:`LiveView._offer`, which puts it on a bounded
+queue and returns (a full queue drops it and counts it: the recorder's writers never wait). A
+thread of the view takes what has come every :data:`BATCH_S`, decodes it into a
+:class:`~bench.dashboards.run_loader.Run` of that batch (the recording's vehicle, calibration and
+params, its zero kept from the first batch) and sends it through the replay's own
+:func:`~bench.dashboards.flight.convert_flight` and :func:`~bench.dashboards.columns.send`: the same
+entities, timelines and blueprint as ``bench replay`` of the finished MCAP. The blueprint and the
+static items go once; the trajectory (a static line of the whole path) is re-sent with the path so
+far. Anything that goes wrong on the view's side stops the view with one line; the flight and the
+recording go on.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import os
+import queue
+import sys
+import threading
+import urllib.parse
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+from google.protobuf.message import Message
+
+from bench.dashboards import layout as L
+from bench.dashboards import style
+from bench.dashboards.blueprints import BLUEPRINTS
+from bench.dashboards.columns import Columns, Conversion, Item, Static, send
+from bench.dashboards.convert import DISCONNECT_TIMEOUT_S, _free_port, new_stream
+from bench.dashboards.flight import TOPICS, convert_flight
+from bench.dashboards.run_loader import Run, live_run
+from bench.dashboards.style import RunStyle
+from bench.errors import UserError
+from bench.telemetry import messages as m
+from bench.telemetry.reader import TopicMessages
+from bench.telemetry.recorder import Recorder
+
+#: where the live view goes: the native viewer spawned here, or the web viewer served on loopback
+LIVE_MODES = ("spawn", "web")
+#: the view sends what has come every this many seconds
+BATCH_S = 0.25
+#: messages waiting for the view at most; more are dropped (and counted)
+QUEUE_MAX = 200_000
+#: state lanes the converter draws as changes only (a batch's first row may repeat the last one sent)
+CHANGES_ONLY = frozenset({L.PAYLOAD_STATE})
+#: the web viewer's port by default (Rerun's)
+DEFAULT_WEB_PORT = 9090
+
+Echo = Callable[[str], None]
+
+
+class LiveView:
+    """One flight's live stream to a Rerun viewer (and, with ``save``, to an .rrd file as it goes)."""
+
+    def __init__(
+        self,
+        mode: str | None = "spawn",
+        *,
+        web_port: int = DEFAULT_WEB_PORT,
+        save: Path | None = None,
+        batch_s: float = BATCH_S,
+        queue_max: int = QUEUE_MAX,
+        echo: Echo | None = None,
+    ) -> None:
+        if mode is not None and mode not in LIVE_MODES:
+            raise UserError(f"--live {mode}: give one of {', '.join(LIVE_MODES)}", field="live")
+        if not 0 < web_port < 65536:
+            raise UserError(f"--live-port {web_port}: not a port", field="live")
+        if save is not None and not save.parent.is_dir():
+            raise UserError(f"cannot write {save}: no folder {save.parent}", field="live")
+        self.mode, self.web_port, self.save, self.batch_s = mode, web_port, save, batch_s
+        self._echo = echo or (lambda line: print(line, file=sys.stderr))
+        self._queue: queue.Queue[tuple[str, type[Message], bytes, int]] = queue.Queue(queue_max)
+        self._stream = new_stream()
+        self._recorder: Recorder | None = None
+        self._template: Run | None = None
+        self._zero_ns: int | None = None
+        self._sent_statics: set[tuple[str, str]] = set()
+        self._path_ned_m: list[tuple[float, float, float]] = []
+        self._last_state: dict[str, str] = {}
+        self._lock = threading.Lock()  # one batch at a time (the thread's, or flush()'s)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._failed: str | None = None
+        #: messages sent to the viewer, dropped (queue full), and batches sent
+        self.sent = 0
+        self.dropped = 0
+        self.batches = 0
+        #: the web page's URL once open (mode web)
+        self.url: str | None = None
+
+    # --- the viewer -------------------------------------------------------------------------
+    def open(self) -> str | None:
+        """Start the viewer (``UserError`` when it cannot be: no display for spawn); the web page's URL."""
+        blueprint = BLUEPRINTS["flight"]([""])
+        files = [rr.FileSink(self.save)] if self.save is not None else []
+        if self.mode == "spawn":
+            if sys.platform.startswith("linux") and not (
+                os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+            ):
+                raise UserError("no display for the native viewer here: use --live web (a browser)", field="live")
+            port = _free_port()
+            rr.spawn(port=port, connect=False, hide_welcome_screen=True)
+            self._stream.set_sinks(
+                rr.GrpcSink(f"rerun+http://127.0.0.1:{port}/proxy"), *files, default_blueprint=blueprint
+            )
+        elif self.mode == "web":
+            server = rr.GrpcServerSink("127.0.0.1", _free_port())  # loopback only
+            self._stream.set_sinks(server, *files, default_blueprint=blueprint)
+            try:
+                rr.serve_web_viewer(web_port=self.web_port, open_browser=False, connect_to=server.uri)
+            except Exception as exc:  # the port is taken
+                raise UserError(f"cannot serve the web viewer on port {self.web_port}: {exc}", field="live") from exc
+            self.url = f"http://localhost:{self.web_port}/?url={urllib.parse.quote(server.uri, safe='')}"
+        else:
+            self._stream.set_sinks(*files, default_blueprint=blueprint)
+        return self.url
+
+    def attach(self, recorder: Recorder) -> None:
+        """Tap ``recorder`` and start sending."""
+        self._recorder = recorder
+        recorder.tap(self._offer)
+        self._thread = threading.Thread(target=self._loop, name="live-view", daemon=True)
+        self._thread.start()
+
+    def flush(self) -> None:
+        """Send what has come so far and hand it to the sinks (tests use it to look mid-flight)."""
+        with self._lock:
+            self._send_batch()
+        self._stream.flush()
+
+    def close(self) -> str:
+        """Stop tapping, send the rest, close the stream; one line of what was sent."""
+        if self._recorder is not None:
+            self._recorder.tap(None)
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(DISCONNECT_TIMEOUT_S)
+        with self._lock:
+            self._send_batch()
+        closing = threading.Thread(target=self._close_stream, daemon=True)
+        closing.start()
+        closing.join(DISCONNECT_TIMEOUT_S)  # a viewer that never reads must not keep the command running
+        line = f"live view: {self.sent} messages sent in {self.batches} batches"
+        if self.dropped:
+            line += f", {self.dropped} dropped (the view fell behind)"
+        if self._failed is not None:
+            line += f"; stopped early: {self._failed}"
+        return line
+
+    def _close_stream(self) -> None:
+        with contextlib.suppress(Exception):
+            self._stream.flush()
+            self._stream.disconnect()
+
+    # --- the tap and the batches -----------------------------------------------------------
+    def _offer(self, topic: str, message_type: type[Message], data: bytes, log_time_ns: int) -> None:
+        """The recorder's tap: queue the message, never wait."""
+        if topic not in TOPICS:
+            return
+        try:
+            self._queue.put_nowait((topic, message_type, data, log_time_ns))
+        except queue.Full:
+            self.dropped += 1
+
+    def _loop(self) -> None:
+        while not self._stop.wait(self.batch_s):
+            with self._lock:
+                self._send_batch()
+
+    def _send_batch(self) -> None:
+        """Convert and send what is on the queue; a failure stops the view with one line."""
+        if self._failed is not None:
+            self._drain()
+            return
+        try:
+            batch = self._drain()
+            if batch:
+                send(self._items(self._run_of(batch)), self._stream)
+                self.sent += sum(len(t.messages) for t in batch.values())
+                self.batches += 1
+        except Exception as exc:
+            self._failed = f"{type(exc).__name__}: {exc}"
+            if self._recorder is not None:
+                self._recorder.tap(None)
+            self._echo(f"live view stopped ({self._failed}); the flight and its recording go on")
+
+    def _drain(self) -> dict[str, TopicMessages]:
+        by_topic: dict[str, TopicMessages] = {}
+        while True:
+            try:
+                topic, message_type, data, log_time_ns = self._queue.get_nowait()
+            except queue.Empty:
+                return by_topic
+            found = by_topic.setdefault(topic, TopicMessages(topic, [], []))
+            found.log_time_ns.append(log_time_ns)
+            found.messages.append(message_type.FromString(data))
+
+    def _run_of(self, topics: dict[str, TopicMessages]) -> Run:
+        """The batch as a run of the recording: its vehicle and params, the zero of its first batch."""
+        if self._template is None:
+            assert self._recorder is not None
+            self._template = live_run(self._recorder.path, self._recorder.metadata, self._recorder.attachments)
+        for topic in topics.values():  # the recorder's writers are several threads: log-time order
+            if any(b < a for a, b in zip(topic.log_time_ns, topic.log_time_ns[1:], strict=False)):
+                order = sorted(range(len(topic.log_time_ns)), key=topic.log_time_ns.__getitem__)
+                topic.log_time_ns[:] = [topic.log_time_ns[k] for k in order]
+                topic.messages[:] = [topic.messages[k] for k in order]
+        run = dataclasses.replace(self._template, topics=topics, notes=[], _stamps={}, _zero_ns=self._zero_ns)
+        if self._zero_ns is None and run.zero_ns:
+            self._zero_ns = run.zero_ns
+        return run
+
+    def _items(self, run: Run) -> list[Item]:
+        """The batch's conversion: every column; each static once, but the trajectory with the path so far."""
+        conversion: Conversion = convert_flight(run, RunStyle())
+        first = not self._sent_statics
+        items: list[Item] = []
+        if first:
+            items += [
+                Static("/", rr.ViewCoordinates.RIGHT_HAND_Z_DOWN),
+                Static(L.RUN_NOTES, rr.TextDocument(self._notes_text(run), media_type="text/markdown")),
+            ]
+        for item in conversion.items:
+            if isinstance(item, Columns) and item.entity in CHANGES_ONLY:
+                items.append(self._changes_only(item))
+            elif not isinstance(item, Static):
+                items.append(item)
+            elif item.entity == L.TRAJECTORY:
+                states = run.messages("/vehicle/state", m.VehicleState)
+                self._path_ned_m += [(s.pos_ned_m.x, s.pos_ned_m.y, s.pos_ned_m.z) for s in states]
+                path = np.array(self._path_ned_m, dtype=np.float64)
+                color = RunStyle().color(style.TRAJECTORY)
+                items.append(Static(L.TRAJECTORY, rr.LineStrips3D([path], colors=[color], radii=[0.002])))
+            elif (key := (item.entity, type(item.value).__name__)) not in self._sent_statics:
+                self._sent_statics.add(key)
+                items.append(item)
+        self._sent_statics.add(("/", "sent"))
+        return items
+
+    def _changes_only(self, item: Columns) -> Columns:
+        """A lane of changes without its first row when that is the state the lane is in already
+        (each batch starts with the state it finds)."""
+        states = list(item.fields["state"])
+        if states and self._last_state.get(item.entity) == states[0]:
+            keep = np.arange(1, len(states))
+            item = dataclasses.replace(item, times=item.times.take(keep), fields={"state": states[1:]})
+        if states:
+            self._last_state[item.entity] = states[-1]
+        return item
+
+    def _notes_text(self, run: Run) -> str:
+        return (
+            f"### {run.label} (live)\n\n`{run.path}`, flight dashboard, streamed while it is recorded; "
+            f"sample time 0 = start.\n\n`bench replay {run.path.name}` shows the finished recording the same way.\n"
+        )
