@@ -15,6 +15,7 @@ from typing import Annotated, NoReturn
 import typer
 
 from bench import project
+from bench.commands.live_opt import with_bare_live
 from bench.errors import UserError
 
 app = typer.Typer(
@@ -78,7 +79,8 @@ def main(argv: list[str] | None = None) -> None:
     """
     try:
         # not standalone: click's own usage errors come back here, to be printed on one line
-        status = app(args=argv, prog_name="bench", standalone_mode=False)
+        args = with_bare_live(sys.argv[1:] if argv is None else argv)
+        status = app(args=args, prog_name="bench", standalone_mode=False)
     except UserError as exc:
         _fail(str(exc))
     except _ClickException as exc:

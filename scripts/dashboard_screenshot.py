@@ -6,21 +6,25 @@
     apt-get install -y chromium
     .venv/bin/python scripts/dashboard_screenshot.py recordings/grasp_drop.mcap -o docs/flight-dashboard.png --at 9.5
     .venv/bin/python scripts/dashboard_screenshot.py recordings/stand_sweep.mcap -o docs/stand-dashboard.png
+    .venv/bin/python scripts/dashboard_screenshot.py --live "grasp" -o docs/live-view.png --settle 30
 
 Serves the recording(s) with ``bench replay REC... --web`` on a free port, opens the web viewer in
 headless Chromium (WebGL through SwiftShader, no network beyond localhost), waits for the views
-to draw, puts the time cursor at ``--at`` seconds of sample time and saves a PNG. A one-time
-artifact: CI does not run it.
+to draw, puts the time cursor at ``--at`` seconds of sample time and saves a PNG. With ``--live
+TRIAL``, flies ``bench trial TRIAL --live web`` instead and takes the page ``--settle`` seconds into
+the flight (the viewer follows the newest data). A one-time artifact: CI does not run it.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import shlex
 import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -54,6 +58,15 @@ def served_url(server: subprocess.Popen[str]) -> str:
     raise RuntimeError(f"bench replay --web stopped (status {server.wait()}) without serving")
 
 
+def live_url(flight: subprocess.Popen[str]) -> str:
+    """The page URL ``bench trial ... --live web`` prints on stderr: "live view at URL"."""
+    assert flight.stderr is not None
+    for line in flight.stderr:
+        if line.startswith("live view at "):
+            return line.split(" at ", 1)[1].split()[0]
+    raise RuntimeError(f"bench trial --live web stopped (status {flight.wait()}) without serving")
+
+
 def wait_for_port(port: int, deadline_s: float) -> None:
     end = time.monotonic() + deadline_s
     while time.monotonic() < end:
@@ -77,7 +90,8 @@ def set_time_cursor(page: Page, at_s: float, width: int, height: int) -> None:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("recordings", type=Path, nargs="+", help="one recording, or two to compare")
+    parser.add_argument("recordings", type=Path, nargs="*", help="one recording, or two to compare")
+    parser.add_argument("--live", default=None, help="instead: fly `bench trial LIVE --live web` (e.g. grasp)")
     parser.add_argument("-o", "--png", type=Path, required=True)
     parser.add_argument("--align", default=None, help="bench replay's --align")
     parser.add_argument("--at", type=float, default=None, help="time cursor, seconds of sample_time")
@@ -90,9 +104,17 @@ def main() -> int:
     serve = [str(bench), "replay", *map(str, args.recordings), "--web", "--web-port", str(web_port)]
     if args.align:
         serve += ["--align", args.align]
-    server = subprocess.Popen(serve, cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    out = Path(tempfile.mkdtemp(prefix="bench-live-")) / "live.mcap"
+    if args.live:  # this checkout's bench, not the one installed
+        serve = [sys.executable, "-m", "bench.cli", "trial", *shlex.split(args.live), "--record", str(out)]
+        serve += ["--live", "web", "--live-port", str(web_port)]
+    server = subprocess.Popen(
+        serve, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE if args.live else None, text=True
+    )
     try:
-        url = served_url(server)
+        url = live_url(server) if args.live else served_url(server)
+        for pipe in (server.stdout, server.stderr) if args.live else ():  # drained, or the flight would block
+            threading.Thread(target=pipe.read, daemon=True).start()
         wait_for_port(web_port, 60.0)
         with tempfile.TemporaryDirectory() as profile, sync_playwright() as p:
             browser = p.chromium.launch_persistent_context(

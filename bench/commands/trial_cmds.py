@@ -10,6 +10,7 @@ from typing import Annotated, Any
 
 import typer
 
+from bench.commands.live_opt import DEFAULT_LIVE_PORT, LiveOpt, LivePortOpt, live_view
 from bench.errors import UserError
 
 trial_app = typer.Typer(
@@ -71,6 +72,8 @@ def _run(
     connect: str | None,
     arms: str | None = None,
     companion_link: str | None = None,
+    live: str | None = None,
+    live_port: int = DEFAULT_LIVE_PORT,
 ) -> None:
     from bench import project, shipped
     from bench.trials.spec import load_trial_spec
@@ -94,14 +97,16 @@ def _run(
         raise UserError(f"--record {out}: is a directory", field="record")
     if not out.parent.is_dir():
         raise UserError(f"cannot create recording {out}: No such file or directory", field="record")
-    summary = run_trial(
-        spec,
-        out,
-        connect=connect,
-        arms=arms,
-        companion_link=companion_link,
-        progress=lambda line: typer.echo(line, err=True),
-    )
+    with live_view(live, live_port) as tap:
+        summary = run_trial(
+            spec,
+            out,
+            connect=connect,
+            arms=arms,
+            companion_link=companion_link,
+            progress=lambda line: typer.echo(line, err=True),
+            on_recorder=tap,
+        )
     if as_json:
         typer.echo(json.dumps(summary, indent=2, allow_nan=False, default=_finite))
     else:
@@ -184,12 +189,14 @@ def trial_hover(
     connect: ConnectOpt = None,
     arms: ArmsOpt = None,
     companion_link: CompanionLinkOpt = None,
+    live: LiveOpt = None,
+    live_port: LivePortOpt = DEFAULT_LIVE_PORT,
 ) -> None:
     """Take off, hold the setpoint for the given time with the payload mounted, land."""
     flags: dict[str, Any] = {"vehicle": vehicle, "solver": solver, "firmware": firmware, "seed": seed}
     flags["flight.hover_s"] = duration
     flags |= {"payload.mass_kg": payload_mass, "payload.at_m": payload_at, "flown_as": "mission" if mission else None}
-    _run("hover", spec, flags, record, as_json, connect, arms, companion_link)
+    _run("hover", spec, flags, record, as_json, connect, arms, companion_link, live, live_port)
 
 
 @trial_app.command("grasp")
@@ -207,11 +214,13 @@ def trial_grasp(
     connect: ConnectOpt = None,
     arms: ArmsOpt = None,
     companion_link: CompanionLinkOpt = None,
+    live: LiveOpt = None,
+    live_port: LivePortOpt = DEFAULT_LIVE_PORT,
 ) -> None:
     """Hover, grab the object with the gripper (DO_GRIPPER), carry it, release it, land."""
     flags: dict[str, Any] = {"vehicle": vehicle, "solver": solver, "firmware": firmware, "seed": seed}
     flags |= {"payload.mass_kg": payload_mass, "payload.at_m": payload_at, "flown_as": "mission" if mission else None}
-    _run("grasp", spec, flags, record, as_json, connect, arms, companion_link)
+    _run("grasp", spec, flags, record, as_json, connect, arms, companion_link, live, live_port)
 
 
 def register(app: typer.Typer) -> None:

@@ -303,7 +303,10 @@ def _mass_properties(run: Run, s: RunStyle, out: Conversion) -> None:
     payload_drawn = False
     for topic, what, mass_path, cog_path, marker_path, color in sources:
         if not run.has(topic):
-            _missing(out, topic, f"the {what} of mass, CoG and payload is")
+            if run.live and topic in run.seen_topics:  # the batches that have it draw the payload from it
+                payload_drawn = True
+            else:
+                _missing(out, topic, f"the {what} of mass, CoG and payload is")
             continue
         times, msgs = run.times(topic), run.messages(topic, m.MassEstimate)
         if what == "estimate":  # the companion's own verdict: plot what it could act on

@@ -89,6 +89,9 @@ FIT_REPORT = "stand/fit"
 #: a text document per run: which file, what was shown, what was left out and why
 RUN_NOTES = "run"
 
+#: where ``--live`` streams a flight: the native viewer spawned here, or the web viewer served on loopback
+LIVE_MODES = ("spawn", "web")
+
 
 def under(root: str, path: str) -> str:
     """``path`` inside a run's root (``""`` for a single run)."""

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import itertools
 import os
 import queue
 import sys
@@ -43,6 +44,7 @@ from bench.dashboards.blueprints import BLUEPRINTS
 from bench.dashboards.columns import Columns, Conversion, Item, Static, send
 from bench.dashboards.convert import DISCONNECT_TIMEOUT_S, _free_port, new_stream
 from bench.dashboards.flight import TOPICS, convert_flight
+from bench.dashboards.layout import LIVE_MODES
 from bench.dashboards.run_loader import Run, live_run
 from bench.dashboards.style import RunStyle
 from bench.errors import UserError
@@ -50,8 +52,6 @@ from bench.telemetry import messages as m
 from bench.telemetry.reader import TopicMessages
 from bench.telemetry.recorder import Recorder
 
-#: where the live view goes: the native viewer spawned here, or the web viewer served on loopback
-LIVE_MODES = ("spawn", "web")
 #: the view sends what has come every this many seconds
 BATCH_S = 0.25
 #: messages waiting for the view at most; more are dropped (and counted)
@@ -93,6 +93,7 @@ class LiveView:
         self._sent_statics: set[tuple[str, str]] = set()
         self._path_ned_m: list[tuple[float, float, float]] = []
         self._last_state: dict[str, str] = {}
+        self._seen: set[str] = set()
         self._lock = threading.Lock()  # one batch at a time (the thread's, or flush()'s)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -217,11 +218,19 @@ class LiveView:
             assert self._recorder is not None
             self._template = live_run(self._recorder.path, self._recorder.metadata, self._recorder.attachments)
         for topic in topics.values():  # the recorder's writers are several threads: log-time order
-            if any(b < a for a, b in zip(topic.log_time_ns, topic.log_time_ns[1:], strict=False)):
+            if any(b < a for a, b in itertools.pairwise(topic.log_time_ns)):
                 order = sorted(range(len(topic.log_time_ns)), key=topic.log_time_ns.__getitem__)
                 topic.log_time_ns[:] = [topic.log_time_ns[k] for k in order]
                 topic.messages[:] = [topic.messages[k] for k in order]
-        run = dataclasses.replace(self._template, topics=topics, notes=[], _stamps={}, _zero_ns=self._zero_ns)
+        self._seen |= set(topics)
+        run = dataclasses.replace(
+            self._template,
+            topics=topics,
+            notes=[],
+            seen_topics=frozenset(self._seen),
+            _stamps={},
+            _zero_ns=self._zero_ns,
+        )
         if self._zero_ns is None and run.zero_ns:
             self._zero_ns = run.zero_ns
         return run

@@ -55,6 +55,8 @@ class Run:
     #: a batch of a recording still being made (``bench trial --live``): a topic it lacks may come
     #: later, so the converters draw no stand-in for it
     live: bool = False
+    #: live: the topics of this batch and of the batches before it
+    seen_topics: frozenset[str] = frozenset()
     _stamps: dict[str, IntArray] = field(default_factory=dict, repr=False)
     _zero_ns: int | None = field(default=None, repr=False)
 
