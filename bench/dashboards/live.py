@@ -30,6 +30,7 @@ import os
 import queue
 import sys
 import threading
+import time
 import urllib.parse
 from collections.abc import Callable
 from pathlib import Path
@@ -102,6 +103,8 @@ class LiveView:
         self.sent = 0
         self.dropped = 0
         self.batches = 0
+        #: how far behind the recording the view has been at most, once a batch was sent (s, wall clock)
+        self.behind_s = 0.0
         #: the web page's URL once open (mode web)
         self.url: str | None = None
 
@@ -157,7 +160,7 @@ class LiveView:
         closing = threading.Thread(target=self._close_stream, daemon=True)
         closing.start()
         closing.join(DISCONNECT_TIMEOUT_S)  # a viewer that never reads must not keep the command running
-        line = f"live view: {self.sent} messages sent in {self.batches} batches"
+        line = f"live view: {self.sent} messages sent in {self.batches} batches, at most {self.behind_s:.2f} s behind"
         if self.dropped:
             line += f", {self.dropped} dropped (the view fell behind)"
         if self._failed is not None:
@@ -195,6 +198,8 @@ class LiveView:
                 send(self._items(self._run_of(batch)), self._stream)
                 self.sent += sum(len(t.messages) for t in batch.values())
                 self.batches += 1
+                newest_ns = max(t.log_time_ns[-1] for t in batch.values())
+                self.behind_s = max(self.behind_s, (time.time_ns() - newest_ns) / 1e9)
         except Exception as exc:
             self._failed = f"{type(exc).__name__}: {exc}"
             if self._recorder is not None:
