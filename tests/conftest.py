@@ -18,6 +18,7 @@ settings.load_profile("soak" if os.environ.get("BENCH_SOAK") == "1" else "ci")
 REAL_TIME_FLIGHTS = (
     "tests/trials/test_trials.py",
     "tests/trials/test_one_script.py",
+    "tests/trials/test_live_trial.py",
     "tests/companion/test_companion_grasp.py",
     "tests/companion/test_companion_hover.py",
     "tests/companion/test_companion_stock.py",

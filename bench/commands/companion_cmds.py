@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from bench.commands.live_opt import DEFAULT_LIVE_PORT, LiveOpt, LivePortOpt, live_view
+from bench.commands.live_opt import DEFAULT_LIVE_PORT, LiveOpt, LivePortOpt, LiveSaveOpt, live_view
 from bench.errors import UserError
 
 PORTS_HELP = (
@@ -43,6 +43,7 @@ def companion(
     ] = False,
     live: LiveOpt = None,
     live_port: LivePortOpt = DEFAULT_LIVE_PORT,
+    live_save: LiveSaveOpt = None,
 ) -> None:
     """Estimate mass and CoG in hover, choose the morphology, move the arms, update the flight controller.
 
@@ -57,10 +58,10 @@ def companion(
         raise UserError(f"--duration must be a positive number of seconds, got {duration:g}", field="duration")
     if not (math.isfinite(timeout) and 0 < timeout <= 600):
         raise UserError(f"--timeout must be in (0, 600] s, got {timeout:g}", field="timeout")
-    if live is not None and record is None:
+    if (live is not None or live_save is not None) and record is None:
         raise UserError("--live streams what the companion records: give --record FILE.mcap too", field="live")
     with contextlib.ExitStack() as stack:
-        tap = stack.enter_context(live_view(live, live_port))
+        tap = stack.enter_context(live_view(live, live_port, live_save))
         rec = stack.enter_context(companion_recorder(record, mode, vehicle, arms, solver)) if record else None
         if rec is not None and tap is not None:
             tap(rec)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
 import typer
@@ -35,6 +36,10 @@ LiveOpt = Annotated[
     ),
 ]
 LivePortOpt = Annotated[int, typer.Option("--live-port", help="with --live web: the web viewer's port")]
+LiveSaveOpt = Annotated[
+    Path | None,
+    typer.Option("--live-save", help="also write the live stream to this .rrd as it goes (alone: no viewer, headless)"),
+]
 
 
 def with_bare_live(argv: list[str]) -> list[str]:
@@ -48,24 +53,25 @@ def with_bare_live(argv: list[str]) -> list[str]:
 
 
 @contextlib.contextmanager
-def live_view(mode: str | None, port: int) -> Iterator[Callable[[Recorder], None] | None]:
+def live_view(mode: str | None, port: int, save: Path | None = None) -> Iterator[Callable[[Recorder], None] | None]:
     """While the block runs: the viewer open (its URL printed), and what to tap the recorder with
-    (None without ``--live``); after it, one line of what was streamed."""
-    if mode is None:
+    (None without ``--live`` or ``--live-save``); after it, one line of what was streamed."""
+    if mode is None and save is None:
         yield None
         return
-    if mode not in LIVE_MODES:
+    if mode is not None and mode not in LIVE_MODES:
         raise UserError(f"--live {mode}: give one of {', '.join(LIVE_MODES)}", field="live")
     from bench.dashboards.live import LiveView
 
-    view = LiveView(mode, web_port=port, echo=lambda line: typer.echo(line, err=True))
+    view = LiveView(mode, web_port=port, save=save, echo=lambda line: typer.echo(line, err=True))
     try:
         url = view.open()
     except UserError:
         raise
     except Exception as exc:  # the viewer would not start: before the flight, so one line and exit 2
         raise UserError(f"--live {mode}: the viewer did not start ({exc})", field="live") from exc
-    typer.echo(f"live view at {url}" if url else "live view: the viewer is spawned", err=True)
+    where = f"at {url}" if url else "in the spawned viewer" if mode == "spawn" else f"to {save}"
+    typer.echo(f"live view {where}" + (f" (and {save})" if save is not None and mode is not None else ""), err=True)
     try:
         yield view.attach
     finally:

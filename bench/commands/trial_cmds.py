@@ -10,7 +10,7 @@ from typing import Annotated, Any
 
 import typer
 
-from bench.commands.live_opt import DEFAULT_LIVE_PORT, LiveOpt, LivePortOpt, live_view
+from bench.commands.live_opt import DEFAULT_LIVE_PORT, LiveOpt, LivePortOpt, LiveSaveOpt, live_view
 from bench.errors import UserError
 
 trial_app = typer.Typer(
@@ -74,6 +74,7 @@ def _run(
     companion_link: str | None = None,
     live: str | None = None,
     live_port: int = DEFAULT_LIVE_PORT,
+    live_save: Path | None = None,
 ) -> None:
     from bench import project, shipped
     from bench.trials.spec import load_trial_spec
@@ -97,7 +98,7 @@ def _run(
         raise UserError(f"--record {out}: is a directory", field="record")
     if not out.parent.is_dir():
         raise UserError(f"cannot create recording {out}: No such file or directory", field="record")
-    with live_view(live, live_port) as tap:
+    with live_view(live, live_port, live_save) as tap:
         summary = run_trial(
             spec,
             out,
@@ -191,12 +192,13 @@ def trial_hover(
     companion_link: CompanionLinkOpt = None,
     live: LiveOpt = None,
     live_port: LivePortOpt = DEFAULT_LIVE_PORT,
+    live_save: LiveSaveOpt = None,
 ) -> None:
     """Take off, hold the setpoint for the given time with the payload mounted, land."""
     flags: dict[str, Any] = {"vehicle": vehicle, "solver": solver, "firmware": firmware, "seed": seed}
     flags["flight.hover_s"] = duration
     flags |= {"payload.mass_kg": payload_mass, "payload.at_m": payload_at, "flown_as": "mission" if mission else None}
-    _run("hover", spec, flags, record, as_json, connect, arms, companion_link, live, live_port)
+    _run("hover", spec, flags, record, as_json, connect, arms, companion_link, live, live_port, live_save)
 
 
 @trial_app.command("grasp")
@@ -216,11 +218,12 @@ def trial_grasp(
     companion_link: CompanionLinkOpt = None,
     live: LiveOpt = None,
     live_port: LivePortOpt = DEFAULT_LIVE_PORT,
+    live_save: LiveSaveOpt = None,
 ) -> None:
     """Hover, grab the object with the gripper (DO_GRIPPER), carry it, release it, land."""
     flags: dict[str, Any] = {"vehicle": vehicle, "solver": solver, "firmware": firmware, "seed": seed}
     flags |= {"payload.mass_kg": payload_mass, "payload.at_m": payload_at, "flown_as": "mission" if mission else None}
-    _run("grasp", spec, flags, record, as_json, connect, arms, companion_link, live, live_port)
+    _run("grasp", spec, flags, record, as_json, connect, arms, companion_link, live, live_port, live_save)
 
 
 def register(app: typer.Typer) -> None:

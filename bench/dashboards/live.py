@@ -28,6 +28,9 @@ import dataclasses
 import itertools
 import os
 import queue
+import shutil
+import socket
+import subprocess
 import sys
 import threading
 import time
@@ -62,7 +65,18 @@ CHANGES_ONLY = frozenset({L.PAYLOAD_STATE})
 #: the web viewer's port by default (Rerun's)
 DEFAULT_WEB_PORT = 9090
 
+#: how long Rerun's web server may take to listen, s
+SERVER_START_S = 20.0
+#: what the web server keeps for a page that opens late (it drops the oldest beyond)
+SERVER_MEMORY_LIMIT = "1GiB"
+
 Echo = Callable[[str], None]
+
+
+def _listening(port: int) -> bool:
+    with socket.socket() as s:
+        s.settimeout(0.2)
+        return s.connect_ex(("127.0.0.1", port)) == 0
 
 
 class LiveView:
@@ -99,6 +113,7 @@ class LiveView:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._failed: str | None = None
+        self._server: subprocess.Popen[bytes] | None = None
         #: messages sent to the viewer, dropped (queue full), and batches sent
         self.sent = 0
         self.dropped = 0
@@ -124,16 +139,51 @@ class LiveView:
                 rr.GrpcSink(f"rerun+http://127.0.0.1:{port}/proxy"), *files, default_blueprint=blueprint
             )
         elif self.mode == "web":
-            server = rr.GrpcServerSink("127.0.0.1", _free_port())  # loopback only
-            self._stream.set_sinks(server, *files, default_blueprint=blueprint)
-            try:
-                rr.serve_web_viewer(web_port=self.web_port, open_browser=False, connect_to=server.uri)
-            except Exception as exc:  # the port is taken
-                raise UserError(f"cannot serve the web viewer on port {self.web_port}: {exc}", field="live") from exc
-            self.url = f"http://localhost:{self.web_port}/?url={urllib.parse.quote(server.uri, safe='')}"
+            grpc_url = self._serve_web()
+            self._stream.set_sinks(rr.GrpcSink(grpc_url), *files, default_blueprint=blueprint)
+            self.url = f"http://127.0.0.1:{self.web_port}/?url={urllib.parse.quote(grpc_url, safe='')}"
         else:
             self._stream.set_sinks(*files, default_blueprint=blueprint)
         return self.url
+
+    def _serve_web(self) -> str:
+        """Rerun's own server (``rerun --serve-web``: the data's gRPC server and the page) as a process
+        of ours, both bound to 127.0.0.1 (the SDK's ``serve_web_viewer`` listens on every interface);
+        the data's URL."""
+        exe = shutil.which(
+            "rerun", path=os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")])
+        )
+        if exe is None:
+            raise UserError("--live web needs Rerun's viewer (`rerun`, from rerun-sdk) on the PATH", field="live")
+        with socket.socket() as probe:
+            try:
+                probe.bind(("127.0.0.1", self.web_port))
+            except OSError as exc:
+                raise UserError(
+                    f"cannot serve the web viewer on port {self.web_port}: {exc.strerror}", field="live"
+                ) from exc
+        grpc_port = _free_port()
+        argv = [exe, "--serve-web", "--bind", "127.0.0.1", "--port", str(grpc_port)]
+        argv += ["--web-viewer-port", str(self.web_port), "--server-memory-limit", SERVER_MEMORY_LIMIT]
+        self._server = subprocess.Popen(
+            argv, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+        )
+        deadline = time.monotonic() + SERVER_START_S
+        for port in (grpc_port, self.web_port):
+            while not _listening(port):
+                if self._server.poll() is not None or time.monotonic() > deadline:
+                    self._stop_server()
+                    raise UserError(f"Rerun's web viewer did not start on port {self.web_port}", field="live")
+                time.sleep(0.05)
+        return f"rerun+http://127.0.0.1:{grpc_port}/proxy"
+
+    def _stop_server(self) -> None:
+        if self._server is not None and self._server.poll() is None:
+            self._server.terminate()
+            try:
+                self._server.wait(DISCONNECT_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                self._server.kill()
 
     def attach(self, recorder: Recorder) -> None:
         """Tap ``recorder`` and start sending."""
@@ -160,6 +210,7 @@ class LiveView:
         closing = threading.Thread(target=self._close_stream, daemon=True)
         closing.start()
         closing.join(DISCONNECT_TIMEOUT_S)  # a viewer that never reads must not keep the command running
+        self._stop_server()  # a page open keeps what it received
         line = f"live view: {self.sent} messages sent in {self.batches} batches, at most {self.behind_s:.2f} s behind"
         if self.dropped:
             line += f", {self.dropped} dropped (the view fell behind)"
