@@ -57,7 +57,7 @@ from bench.telemetry.reader import TopicMessages
 from bench.telemetry.recorder import Recorder
 
 #: the view sends what has come every this many seconds
-BATCH_S = 0.25
+BATCH_S = 1.0
 #: messages waiting for the view at most; more are dropped (and counted)
 QUEUE_MAX = 200_000
 #: state lanes the converter draws as changes only (a batch's first row may repeat the last one sent)
@@ -125,7 +125,8 @@ class LiveView:
 
     # --- the viewer -------------------------------------------------------------------------
     def open(self) -> str | None:
-        """Start the viewer (``UserError`` when it cannot be: no display for spawn); the web page's URL."""
+        """Start the viewer (``UserError`` when it cannot be: no display for spawn, the port taken); the
+        web page's URL (mode web). Every server listens on 127.0.0.1 only."""
         blueprint = BLUEPRINTS["flight"]([""])
         files = [rr.FileSink(self.save)] if self.save is not None else []
         if self.mode == "spawn":
@@ -133,11 +134,10 @@ class LiveView:
                 os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
             ):
                 raise UserError("no display for the native viewer here: use --live web (a browser)", field="live")
-            port = _free_port()
-            rr.spawn(port=port, connect=False, hide_welcome_screen=True)
-            self._stream.set_sinks(
-                rr.GrpcSink(f"rerun+http://127.0.0.1:{port}/proxy"), *files, default_blueprint=blueprint
-            )
+            port = _free_port()  # the native viewer, left open after the flight; its server on loopback
+            self._start_rerun(["--bind", "127.0.0.1", "--port", str(port), "--hide-welcome-screen"], [port], keep=True)
+            grpc_url = f"rerun+http://127.0.0.1:{port}/proxy"
+            self._stream.set_sinks(rr.GrpcSink(grpc_url), *files, default_blueprint=blueprint)
         elif self.mode == "web":
             grpc_url = self._serve_web()
             self._stream.set_sinks(rr.GrpcSink(grpc_url), *files, default_blueprint=blueprint)
@@ -150,11 +150,6 @@ class LiveView:
         """Rerun's own server (``rerun --serve-web``: the data's gRPC server and the page) as a process
         of ours, both bound to 127.0.0.1 (the SDK's ``serve_web_viewer`` listens on every interface);
         the data's URL."""
-        exe = shutil.which(
-            "rerun", path=os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")])
-        )
-        if exe is None:
-            raise UserError("--live web needs Rerun's viewer (`rerun`, from rerun-sdk) on the PATH", field="live")
         with socket.socket() as probe:
             try:
                 probe.bind(("127.0.0.1", self.web_port))
@@ -163,19 +158,34 @@ class LiveView:
                     f"cannot serve the web viewer on port {self.web_port}: {exc.strerror}", field="live"
                 ) from exc
         grpc_port = _free_port()
-        argv = [exe, "--serve-web", "--bind", "127.0.0.1", "--port", str(grpc_port)]
-        argv += ["--web-viewer-port", str(self.web_port), "--server-memory-limit", SERVER_MEMORY_LIMIT]
-        self._server = subprocess.Popen(
-            argv, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
-        )
-        deadline = time.monotonic() + SERVER_START_S
-        for port in (grpc_port, self.web_port):
-            while not _listening(port):
-                if self._server.poll() is not None or time.monotonic() > deadline:
-                    self._stop_server()
-                    raise UserError(f"Rerun's web viewer did not start on port {self.web_port}", field="live")
-                time.sleep(0.05)
+        args = ["--serve-web", "--bind", "127.0.0.1", "--port", str(grpc_port), "--web-viewer-port", str(self.web_port)]
+        self._start_rerun([*args, "--server-memory-limit", SERVER_MEMORY_LIMIT], [grpc_port, self.web_port])
         return f"rerun+http://127.0.0.1:{grpc_port}/proxy"
+
+    def _start_rerun(self, args: list[str], ports: list[int], *, keep: bool = False) -> None:
+        """``rerun ARGS`` in a session of its own (a Ctrl-C of the flight lands the vehicle with the
+        viewer still there), until it listens on ``ports``; stopped by :meth:`close` unless ``keep``."""
+        exe = shutil.which(
+            "rerun", path=os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")])
+        )
+        if exe is None:
+            raise UserError("--live needs Rerun's viewer (`rerun`, from rerun-sdk) on the PATH", field="live")
+        server = subprocess.Popen(
+            [exe, *args],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        if not keep:
+            self._server = server
+        deadline = time.monotonic() + SERVER_START_S
+        for port in ports:
+            while not _listening(port):
+                if server.poll() is not None or time.monotonic() > deadline:
+                    server.kill()
+                    raise UserError(f"Rerun's viewer did not start (rerun {' '.join(args)})", field="live")
+                time.sleep(0.05)
 
     def _stop_server(self) -> None:
         if self._server is not None and self._server.poll() is None:

@@ -73,6 +73,7 @@ def test_a_live_trial_is_served_on_loopback_and_grows_while_it_flies(tmp_path: P
         for listening in (port, grpc_port):
             assert listening_addresses(listening) == {"0100007F"}, listening  # 127.0.0.1 only
         looks: list[int] = []
+        seen_at = 0.0
         deadline = time.monotonic() + 60
         while proc.poll() is None and len(looks) < 2 and time.monotonic() < deadline:
             time.sleep(0.5)
