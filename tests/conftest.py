@@ -23,6 +23,7 @@ REAL_TIME_FLIGHTS = (
     "tests/companion/test_companion_hover.py",
     "tests/companion/test_companion_stock.py",
     "tests/companion/test_companion_cli.py",
+    "tests/companion/test_companion_live.py",
     "tests/sim/mavlink/test_mavsdk_flight.py",
     "tests/sim/mavlink/test_mavsdk_mission.py",
     "tests/devices/vehicle/",
