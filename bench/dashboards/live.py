@@ -110,6 +110,7 @@ class LiveView:
         self._last_state: dict[str, str] = {}
         self._seen: set[str] = set()
         self._lock = threading.Lock()  # one batch at a time (the thread's, or flush()'s)
+        self._drop_lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._failed: str | None = None
@@ -241,7 +242,8 @@ class LiveView:
         try:
             self._queue.put_nowait((topic, message_type, data, log_time_ns))
         except queue.Full:
-            self.dropped += 1
+            with self._drop_lock:  # the recorder's writers are several threads
+                self.dropped += 1
 
     def _loop(self) -> None:
         while not self._stop.wait(self.batch_s):

@@ -60,6 +60,7 @@ def test_a_lockstep_flight_grows_live_and_ends_as_its_replay(tmp_path: Path) -> 
     fly_lockstep(TrialSpec(seed=3, hover_s=2.0), record=record, on_recorder=view.attach, progress=look)
     line = view.close()
     counts = [n for line, n in moments if "connecting" not in line]  # from the take-off on
+    print(f"{L.VEHICLE} rows at each progress line: {moments}")
     assert len(counts) >= 2 and counts[0] > 0, moments
     assert all(b > a for a, b in itertools.pairwise(counts)), moments  # growing at every look
     assert "dropped" not in line and "stopped" not in line, line

@@ -88,7 +88,7 @@ def test_a_live_trial_is_served_on_loopback_and_grows_while_it_flies(tmp_path: P
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    print(looks)
+    print(f"{L.VEHICLE} rows at the two looks: {looks}")
     assert proc.returncode == 0, stderr
     assert len(looks) == 2 and 0 < looks[0] < looks[1], looks  # growing while it flies
     summary = [line for line in stderr.splitlines() if line.startswith("live view: ")]
