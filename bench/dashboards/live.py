@@ -24,11 +24,14 @@ recording go on.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import dataclasses
+import importlib.util
 import itertools
 import os
 import queue
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -71,6 +74,53 @@ SERVER_START_S = 20.0
 SERVER_MEMORY_LIMIT = "1GiB"
 
 Echo = Callable[[str], None]
+
+
+def _rerun_executable() -> str | None:
+    """Rerun's own binary (the one its ``rerun`` launcher on the PATH would start as a child), else the PATH's."""
+    spec = importlib.util.find_spec("rerun_cli")
+    folders = (spec.submodule_search_locations or []) if spec is not None else []
+    for folder in folders:
+        binary = Path(folder) / "rerun"
+        if binary.is_file() and os.access(binary, os.X_OK):
+            return str(binary)
+    return shutil.which("rerun", path=os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")]))
+
+
+def _ends_with_parent() -> Callable[[], None] | None:
+    """On Linux, what makes a child get SIGTERM when this process dies however it dies (a flight
+    killed with its viewer's server still running would leave that listening); None elsewhere.
+    The signal follows the *thread* that started the child: :meth:`LiveView.open` runs on the
+    command's main thread."""
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        prctl = ctypes.CDLL(None, use_errno=True).prctl  # looked up here, not in the forked child
+    except (OSError, AttributeError):
+        return None
+    pr_set_pdeathsig = 1
+
+    def set_death_signal() -> None:
+        prctl(pr_set_pdeathsig, signal.SIGTERM)
+
+    return set_death_signal
+
+
+def _end_session(process: subprocess.Popen[bytes]) -> None:
+    """SIGTERM to the process's session (its process group: it was started with a session of its
+    own), then SIGKILL to what is still there after :data:`DISCONNECT_TIMEOUT_S`."""
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(process.pid, sig)
+        deadline = time.monotonic() + DISCONNECT_TIMEOUT_S
+        while time.monotonic() < deadline:
+            with contextlib.suppress(ChildProcessError):
+                process.poll()
+            try:
+                os.killpg(process.pid, 0)  # anyone of the group left?
+            except (ProcessLookupError, PermissionError):
+                return
+            time.sleep(0.05)
 
 
 def _listening(port: int) -> bool:
@@ -166,9 +216,7 @@ class LiveView:
     def _start_rerun(self, args: list[str], ports: list[int], *, keep: bool = False) -> None:
         """``rerun ARGS`` in a session of its own (a Ctrl-C of the flight lands the vehicle with the
         viewer still there), until it listens on ``ports``; stopped by :meth:`close` unless ``keep``."""
-        exe = shutil.which(
-            "rerun", path=os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")])
-        )
+        exe = _rerun_executable()
         if exe is None:
             raise UserError("--live needs Rerun's viewer (`rerun`, from rerun-sdk) on the PATH", field="live")
         server = subprocess.Popen(
@@ -177,6 +225,7 @@ class LiveView:
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
             start_new_session=True,
+            preexec_fn=None if keep else _ends_with_parent(),
         )
         if not keep:
             self._server = server
@@ -184,17 +233,15 @@ class LiveView:
         for port in ports:
             while not _listening(port):
                 if server.poll() is not None or time.monotonic() > deadline:
-                    server.kill()
+                    _end_session(server)
                     raise UserError(f"Rerun's viewer did not start (rerun {' '.join(args)})", field="live")
                 time.sleep(0.05)
 
     def _stop_server(self) -> None:
-        if self._server is not None and self._server.poll() is None:
-            self._server.terminate()
-            try:
-                self._server.wait(DISCONNECT_TIMEOUT_S)
-            except subprocess.TimeoutExpired:
-                self._server.kill()
+        """Stop the web server's whole session: ``rerun`` on the PATH is a Python launcher whose
+        child is the server itself, and a signal to the launcher alone would leave that running."""
+        if self._server is not None:
+            _end_session(self._server)
 
     def attach(self, recorder: Recorder) -> None:
         """Tap ``recorder`` and start sending."""

@@ -3,7 +3,8 @@
 The console command in a subprocess, as a user runs it: the web viewer's page is served on
 loopback (and nothing of it on another interface), and the .rrd the live stream writes as it goes
 is read with Rerun's own reader twice while the vehicle flies: the second look holds more of it.
-Once landed, the live stream holds the entities of `bench replay` of the MCAP.
+Once landed, the live stream holds the entities of `bench replay` of the MCAP, and no server of the
+view is left listening.
 """
 
 from __future__ import annotations
@@ -90,6 +91,7 @@ def test_a_live_trial_is_served_on_loopback_and_grows_while_it_flies(tmp_path: P
             proc.wait()
     print(f"{L.VEHICLE} rows at the two looks: {looks}")
     assert proc.returncode == 0, stderr
+    assert listening_addresses(port) == listening_addresses(grpc_port) == set()  # its servers ended with it
     assert len(looks) == 2 and 0 < looks[0] < looks[1], looks  # growing while it flies
     summary = [line for line in stderr.splitlines() if line.startswith("live view: ")]
     assert len(summary) == 1 and "dropped" not in summary[0] and "stopped" not in summary[0], stderr
