@@ -10,6 +10,7 @@ from typing import Annotated, Any
 
 import typer
 
+from bench.commands.live_opt import DEFAULT_LIVE_PORT, LiveOpt, LivePortOpt, LiveSaveOpt, live_view
 from bench.errors import UserError
 
 trial_app = typer.Typer(
@@ -81,6 +82,9 @@ def _run(
     connect: str | None,
     arms: str | None = None,
     companion_link: str | None = None,
+    live: str | None = None,
+    live_port: int = DEFAULT_LIVE_PORT,
+    live_save: Path | None = None,
 ) -> None:
     from bench import project, shipped
     from bench.trials.spec import load_trial_spec
@@ -104,15 +108,17 @@ def _run(
         raise UserError(f"--record {out}: is a directory", field="record")
     if not out.parent.is_dir():
         raise UserError(f"cannot create recording {out}: No such file or directory", field="record")
-    typer.echo(_what_it_flies(spec, spec_path), err=True)
-    summary = run_trial(
-        spec,
-        out,
-        connect=connect,
-        arms=arms,
-        companion_link=companion_link,
-        progress=lambda line: typer.echo(line, err=True),
-    )
+    with live_view(live, live_port, live_save) as tap:
+        typer.echo(_what_it_flies(spec, spec_path), err=True)  # once the live view (if any) is up
+        summary = run_trial(
+            spec,
+            out,
+            connect=connect,
+            arms=arms,
+            companion_link=companion_link,
+            progress=lambda line: typer.echo(line, err=True),
+            on_recorder=tap,
+        )
     if summary["aborted"]:  # said first, before any figure
         typer.echo(f"trial aborted: {summary['aborted']} (the figures are of the flight before the abort)", err=True)
     if as_json:
@@ -216,12 +222,15 @@ def trial_hover(
     connect: ConnectOpt = None,
     arms: ArmsOpt = None,
     companion_link: CompanionLinkOpt = None,
+    live: LiveOpt = None,
+    live_port: LivePortOpt = DEFAULT_LIVE_PORT,
+    live_save: LiveSaveOpt = None,
 ) -> None:
     """Take off, hold the setpoint for the given time with the payload mounted, land."""
     flags: dict[str, Any] = {"vehicle": vehicle, "solver": solver, "firmware": firmware, "seed": seed}
     flags["flight.hover_s"] = duration
     flags |= {"payload.mass_kg": payload_mass, "payload.at_m": payload_at, "flown_as": "mission" if mission else None}
-    _run("hover", spec, flags, record, as_json, connect, arms, companion_link)
+    _run("hover", spec, flags, record, as_json, connect, arms, companion_link, live, live_port, live_save)
 
 
 @trial_app.command("grasp")
@@ -239,11 +248,14 @@ def trial_grasp(
     connect: ConnectOpt = None,
     arms: ArmsOpt = None,
     companion_link: CompanionLinkOpt = None,
+    live: LiveOpt = None,
+    live_port: LivePortOpt = DEFAULT_LIVE_PORT,
+    live_save: LiveSaveOpt = None,
 ) -> None:
     """Hover, grab the object with the gripper (DO_GRIPPER), carry it, release it, land."""
     flags: dict[str, Any] = {"vehicle": vehicle, "solver": solver, "firmware": firmware, "seed": seed}
     flags |= {"payload.mass_kg": payload_mass, "payload.at_m": payload_at, "flown_as": "mission" if mission else None}
-    _run("grasp", spec, flags, record, as_json, connect, arms, companion_link)
+    _run("grasp", spec, flags, record, as_json, connect, arms, companion_link, live, live_port, live_save)
 
 
 def register(app: typer.Typer) -> None:

@@ -189,6 +189,8 @@ def _arms(run: Run, s: RunStyle, out: Conversion) -> None:
         Static(L.ARMS, rr.LineStrips3D.from_fields(colors=colors, radii=[0.008] * 4)),
         Static(L.THRUST, rr.Arrows3D.from_fields(colors=colors, radii=[0.005] * 4)),
     )
+    if not run.has("/arms/state") and run.live:  # the servos' first state may be on its way
+        return
     if not run.has("/arms/state"):
         _missing(out, "/arms/state", "the arm angle series are; the arms are drawn in the X configuration")
         rotors = rotor_positions_body_m(X_CONFIG_RAD, width_m, arm_m)
@@ -301,7 +303,10 @@ def _mass_properties(run: Run, s: RunStyle, out: Conversion) -> None:
     payload_drawn = False
     for topic, what, mass_path, cog_path, marker_path, color in sources:
         if not run.has(topic):
-            _missing(out, topic, f"the {what} of mass, CoG and payload is")
+            if run.live and topic in run.seen_topics:  # the batches that have it draw the payload from it
+                payload_drawn = True
+            else:
+                _missing(out, topic, f"the {what} of mass, CoG and payload is")
             continue
         times, msgs = run.times(topic), run.messages(topic, m.MassEstimate)
         if what == "estimate":  # the companion's own verdict: plot what it could act on
