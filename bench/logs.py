@@ -41,7 +41,7 @@ class _Stderr(logging.StreamHandler):  # type: ignore[type-arg]
     """stderr as it is when the record is emitted (a test runner swaps it), never a logging traceback."""
 
     def emit(self, record: logging.LogRecord) -> None:
-        self.setStream(sys.stderr)
+        self.stream = sys.stderr  # not setStream(): it flushes the old stream, which may be closed
         super().emit(record)
 
     def handleError(self, record: logging.LogRecord) -> None:

@@ -78,3 +78,18 @@ def test_mavsdk_s_own_log_reaches_the_python_logger_not_the_terminal(tmp_path):
     assert run.returncode == 0, run.stderr
     assert run.stdout.strip() == "1", run.stdout
     assert "MAVSDK version" not in run.stderr
+
+
+def test_a_stderr_closed_since_the_set_up_is_no_error(log_file, monkeypatch, capsys):
+    """A test runner (click's CliRunner) swaps stderr for a buffer it closes after the command."""
+    import io
+
+    first = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", first)
+    logs.setup(verbose=False)
+    logging.getLogger("bench.x").warning("one")
+    first.close()
+    later = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", later)
+    logging.getLogger("bench.x").warning("two")  # raised ValueError: I/O operation on closed file
+    assert later.getvalue() == "two\n"
