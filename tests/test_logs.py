@@ -84,7 +84,7 @@ def test_a_stderr_closed_since_the_set_up_is_no_error(log_file, monkeypatch, cap
     """A test runner (click's CliRunner) swaps stderr for a buffer it closes after the command."""
     import io
 
-    first = io.StringIO()
+    first = io.TextIOWrapper(io.BytesIO(), encoding="utf-8")  # as CliRunner's: flush() raises once closed
     monkeypatch.setattr(sys, "stderr", first)
     logs.setup(verbose=False)
     logging.getLogger("bench.x").warning("one")
