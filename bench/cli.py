@@ -1,8 +1,9 @@
 """The `bench` command line: one Typer app; each area registers its commands.
 
 Each module in ``bench.commands`` exposes ``register(app)``. Errors the user can cause
-(:class:`bench.errors.UserError`) print one line and exit with status 2. The one global option,
-``--project DIR``, names the project folder (:mod:`bench.project`) for the command it runs.
+(:class:`bench.errors.UserError`) print one line and exit with status 2. The global options:
+``--project DIR`` names the project folder (:mod:`bench.project`) for the command it runs;
+``--verbose`` shows the libraries' logs too (:mod:`bench.logs`: by default they go to a log file).
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ from typing import Annotated, NoReturn
 
 import typer
 
-from bench import project
+from bench import logs, project
+from bench.commands.live_opt import with_bare_live
 from bench.errors import UserError
 
 app = typer.Typer(
@@ -38,8 +40,18 @@ def _root(
             f"(default: ${project.PROJECT_ENV}, else the current directory)",
         ),
     ] = None,
+    verbose: Annotated[
+        bool,
+        typer.Option(
+            "--verbose",
+            "-v",
+            help=f"also show the libraries' logs (MAVSDK, pymavlink, uvicorn) on stderr; they always go "
+            f"to the log file (${logs.LOG_ENV}, default ~/.local/state/bench/bench.log)",
+        ),
+    ] = False,
 ) -> None:
     """Test bench for the morphing quadrotor: model, simulation, calibration, trials, logs."""
+    logs.setup(verbose)
     project.choose(project_dir)
     ctx.call_on_close(lambda: project.choose(None))  # the choice lasts as long as the command
     project.check()
@@ -47,8 +59,8 @@ def _root(
 
 #: command modules in the order their commands appear in `bench --help`
 COMMAND_MODULES = (
-    "bench.commands.showcase_cmds",  # showcase (make demo)
-    "bench.commands.model_cmds",  # demo, morphology
+    "bench.commands.showcase_cmds",  # showcase and demo, its other name (make demo)
+    "bench.commands.model_cmds",  # paper-grid, morphology
     "bench.commands.telemetry_cmds",  # info, recover
     "bench.commands.replay_cmds",  # replay
     "bench.commands.ulog_cmds",  # import, estimate
@@ -78,7 +90,8 @@ def main(argv: list[str] | None = None) -> None:
     """
     try:
         # not standalone: click's own usage errors come back here, to be printed on one line
-        status = app(args=argv, prog_name="bench", standalone_mode=False)
+        args = with_bare_live(sys.argv[1:] if argv is None else argv)
+        status = app(args=args, prog_name="bench", standalone_mode=False)
     except UserError as exc:
         _fail(str(exc))
     except _ClickException as exc:

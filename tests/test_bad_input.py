@@ -182,6 +182,31 @@ def make_bad_files(root: Path) -> None:
     (root / "store_implausible" / "huge.toml").write_bytes(
         record.replace(b"gamma_w_per_n1_5 = 8.9", b"gamma_w_per_n1_5 = 1e300")
     )
+    # data folders of `bench serve` in bad states: a damaged job history, one another service owns
+    for name, content in (
+        ("history_empty", b""),
+        ("history_foreign", b"not a database\n" * 64),
+        ("history_damaged", b"SQLite format 3\x00" + bytes(range(256)) * 16),
+    ):
+        (root / name).mkdir()
+        (root / name / "jobs.sqlite").write_bytes(content)
+    (root / "locked").mkdir()
+    _hold_lock(root / "locked", port=8765)
+
+
+#: open files whose flock stands for a running `bench serve` on a data folder (held for the module)
+_HELD_LOCKS: list[int] = []
+
+
+def _hold_lock(data: Path, port: int) -> None:
+    """``data`` owned as a running ``bench serve`` owns it: an flock on ``service.lock`` saying who."""
+    import fcntl
+    import json
+
+    fd = os.open(data / "service.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    os.write(fd, json.dumps({"pid": os.getpid(), "host": "127.0.0.1", "port": port, "since": "now"}).encode())
+    _HELD_LOCKS.append(fd)
 
 
 @pytest.fixture(scope="module")
@@ -283,22 +308,22 @@ BAD_CONNECTIONS = (
 
 CORPUS: list[Case] = [
     # demo
-    C("demo --payload-mass nan", "--payload-mass"),
-    C("demo --payload-mass -1", "--payload-mass"),
-    C("demo --payload-mass 1e300", "--payload-mass"),
-    C("demo --payload-mass abc", "--payload-mass"),
-    C("demo --payload-mass 3.5", "--payload-mass: must be <= 3 kg"),
-    C("demo --payload-mass 3", "cannot be carried", "diag 20 cm"),
-    C("demo --vehicle {bad}/missing.toml", "missing.toml", "cannot read"),
-    C("demo --vehicle {bad}/adir", "is a directory"),
-    C("demo --vehicle {bad}/empty.toml", "body"),
-    C("demo --vehicle {bad}/random.bin", "not UTF-8"),
-    C("demo --vehicle {bad}/vehicle_nonutf8.toml", "not UTF-8"),
-    C("demo --vehicle {bad}/vehicle_truncated.toml", "not valid TOML"),
-    C("demo --vehicle {bad}/vehicle_cut.toml", "rotor"),
-    C("demo", "zz-damaged.toml", store="store_current_bad"),
-    C("demo", "current.toml", store="store_bad_pointer"),
-    C("demo", "not a folder", store="store_file"),
+    C("paper-grid --payload-mass nan", "--payload-mass"),
+    C("paper-grid --payload-mass -1", "--payload-mass"),
+    C("paper-grid --payload-mass 1e300", "--payload-mass"),
+    C("paper-grid --payload-mass abc", "--payload-mass"),
+    C("paper-grid --payload-mass 3.5", "--payload-mass: must be <= 3 kg"),
+    C("paper-grid --payload-mass 3", "cannot be carried", "diag 20 cm"),
+    C("paper-grid --vehicle {bad}/missing.toml", "missing.toml", "cannot read"),
+    C("paper-grid --vehicle {bad}/adir", "is a directory"),
+    C("paper-grid --vehicle {bad}/empty.toml", "body"),
+    C("paper-grid --vehicle {bad}/random.bin", "not UTF-8"),
+    C("paper-grid --vehicle {bad}/vehicle_nonutf8.toml", "not UTF-8"),
+    C("paper-grid --vehicle {bad}/vehicle_truncated.toml", "not valid TOML"),
+    C("paper-grid --vehicle {bad}/vehicle_cut.toml", "rotor"),
+    C("paper-grid", "zz-damaged.toml", store="store_current_bad"),
+    C("paper-grid", "current.toml", store="store_bad_pointer"),
+    C("paper-grid", "not a folder", store="store_file"),
     # morphology
     C("morphology --payload-mass nan", "--payload-mass"),
     C("morphology --payload-mass inf", "--payload-mass"),
@@ -375,10 +400,17 @@ CORPUS: list[Case] = [
     C("trial hover {bad}/missing.toml -o x.mcap", "missing.toml", "cannot read", absent=("x.mcap",)),
     C("trial hover {bad}/random.bin -o x.mcap", "not UTF-8", absent=("x.mcap",)),
     C("trial hover {bad}/vehicle_truncated.toml -o x.mcap", "not valid TOML", absent=("x.mcap",)),
-    C("trial hover -o x.mcap --payload-mass nan", "payload.mass_kg", absent=("x.mcap",)),
-    C("trial hover -o x.mcap --payload-mass 1e300", "payload.mass_kg", absent=("x.mcap",)),
-    C("trial hover -o x.mcap --payload-at 0 5", "payload.at_m[1]", absent=("x.mcap",)),
-    C("trial hover -o x.mcap --duration -1", "flight.hover_s", absent=("x.mcap",)),
+    # a bad value from a flag is named as the flag, one from the file as the file's key
+    C("trial hover hover_offset --payload-mass 5 -o x.mcap", "--payload-mass: must be <= 3 kg", absent=("x.mcap",)),
+    C("trial hover -o x.mcap --payload-mass nan", "--payload-mass:", absent=("x.mcap",)),
+    C("trial hover -o x.mcap --payload-mass 1e300", "--payload-mass:", absent=("x.mcap",)),
+    C("trial hover -o x.mcap --payload-at 0 5", "--payload-at[1]:", absent=("x.mcap",)),
+    C("trial hover -o x.mcap --duration -1", "--duration:", absent=("x.mcap",)),
+    C("trial hover -o x.mcap --live=tv", "--live tv", "spawn, web", absent=("x.mcap",)),
+    C("trial hover -o x.mcap --live web --live-port 0", "--live-port 0", absent=("x.mcap",)),
+    C("trial hover -o x.mcap --live web --live-port 99999", "--live-port 99999", absent=("x.mcap",)),
+    C("trial hover -o x.mcap --live-save nowhere/live.rrd", "nowhere", absent=("x.mcap", "nowhere")),
+    C("companion --live web", "--record"),
     C("trial hover -o x.mcap --vehicle blimp", "vehicle must be one of", absent=("x.mcap",)),
     C("trial grasp -o x.mcap --connect udpin:127.0.0.1:14540", "udpin://", absent=("x.mcap",)),
     C("trial hover -o x.mcap --arms serial:///tmp/x", "go with --connect", absent=("x.mcap",)),
@@ -410,6 +442,7 @@ CORPUS: list[Case] = [
     C("mismatch -o {bad}/afile", "afile"),
     # showcase
     C("showcase --out {bad}/afile", "not a folder"),
+    C("demo --out {bad}/afile", "not a folder"),
     # replay
     C("replay {bad}/missing.mcap --save x.rrd", "missing.mcap", absent=("x.rrd",)),
     # import, estimate (PX4 ULogs; tests/telemetry/test_ulog.py has the damaged and cut logs)
@@ -571,6 +604,10 @@ CORPUS: list[Case] = [
     C("serve --token short --data sd", "--token", absent=("sd",)),
     C("serve --backend replay --recording {bad}/missing.mcap --data sd", "missing.mcap", absent=("sd",)),
     C("serve --data {bad}/afile", "not a folder"),
+    C("serve --data {bad}/locked", "in use by another bench serve", f"pid {os.getpid()}", ":8765/"),
+    C("serve --data {bad}/history_empty", "history_empty/jobs.sqlite is empty (0 bytes)", "--new-history"),
+    C("serve --data {bad}/history_foreign", "history_foreign/jobs.sqlite is not a job history", "--new-history"),
+    C("serve --data {bad}/history_damaged", "history_damaged/jobs.sqlite", "--new-history"),
 ]
 #: every device command against every bad connection string
 for _command in ("stand identify", "stand tare", "stand monitor", "arms status", "arms scan", "calibrate -o out"):

@@ -10,6 +10,7 @@ from typing import Annotated, Any
 
 import typer
 
+from bench.commands.live_opt import DEFAULT_LIVE_PORT, LiveOpt, LivePortOpt, LiveSaveOpt, live_view
 from bench.errors import UserError
 
 trial_app = typer.Typer(
@@ -58,6 +59,16 @@ ArmsOpt = Annotated[
 CompanionLinkOpt = Annotated[
     str | None, typer.Option(help="with --arms: the companion's own MAVLink link [default: udpin://0.0.0.0:14541]")
 ]
+#: the spec key each flag sets, spelled as the flag: a bad value is named as the user typed it
+FLAG_OF = {
+    "vehicle": "--vehicle",
+    "solver": "--solver",
+    "firmware": "--firmware",
+    "seed": "--seed",
+    "flight.hover_s": "--duration",
+    "payload.mass_kg": "--payload-mass",
+    "payload.at_m": "--payload-at",
+}
 #: exit status of a trial that ended early for a safety reason (2 is bad input)
 EXIT_ABORTED = 3
 
@@ -71,6 +82,9 @@ def _run(
     connect: str | None,
     arms: str | None = None,
     companion_link: str | None = None,
+    live: str | None = None,
+    live_port: int = DEFAULT_LIVE_PORT,
+    live_save: Path | None = None,
 ) -> None:
     from bench import project, shipped
     from bench.trials.spec import load_trial_spec
@@ -78,7 +92,7 @@ def _run(
 
     if spec_path is not None:
         spec_path = shipped.find_spec(spec_path, shipped.TRIALS, "trial spec")
-    spec = load_trial_spec(spec_path, kind=kind, overrides=overrides)
+    spec = load_trial_spec(spec_path, kind=kind, overrides=overrides, spelled=FLAG_OF)
     from bench.devices.uri import MAVLINK_SCHEMES, parse
 
     if connect is not None:
@@ -94,21 +108,42 @@ def _run(
         raise UserError(f"--record {out}: is a directory", field="record")
     if not out.parent.is_dir():
         raise UserError(f"cannot create recording {out}: No such file or directory", field="record")
-    summary = run_trial(
-        spec,
-        out,
-        connect=connect,
-        arms=arms,
-        companion_link=companion_link,
-        progress=lambda line: typer.echo(line, err=True),
-    )
+    with live_view(live, live_port, live_save) as tap:
+        typer.echo(_what_it_flies(spec, spec_path), err=True)  # once the live view (if any) is up
+        summary = run_trial(
+            spec,
+            out,
+            connect=connect,
+            arms=arms,
+            companion_link=companion_link,
+            progress=lambda line: typer.echo(line, err=True),
+            on_recorder=tap,
+        )
+    if summary["aborted"]:  # said first, before any figure
+        typer.echo(f"trial aborted: {summary['aborted']} (the figures are of the flight before the abort)", err=True)
     if as_json:
         typer.echo(json.dumps(summary, indent=2, allow_nan=False, default=_finite))
     else:
         _table(summary)
     if summary["aborted"]:
-        typer.echo(f"trial aborted: {summary['aborted']}", err=True)
         raise typer.Exit(EXIT_ABORTED)
+
+
+def _what_it_flies(spec: Any, spec_path: Path | None) -> str:
+    """The first line of a trial: what it flies, in the spec's own terms (and where it came from)."""
+    payload = (
+        f"{spec.payload_mass_kg:g} kg payload at ({spec.payload_at_m[0]:g}, {spec.payload_at_m[1]:g}) m"
+        if spec.payload_mass_kg > 0
+        else "no payload"
+    )
+    hold = f"{spec.hover_s:g} s hold" if spec.kind == "hover" else f"grab {spec.pickup_mass_kg:g} kg, carry, drop"
+    source = f"spec {spec_path}" if spec_path is not None else "no spec given: the defaults and flags"
+    if spec_path is None and spec.kind == "hover":
+        source += " (the README's 1 kg at 15 cm is trials/hover_offset.toml)"
+    return (
+        f"{spec.kind} trial: {spec.variant.name}, {payload}, {hold} at {spec.takeoff_alt_m:g} m, seed {spec.seed}; "
+        f"{source}"
+    )
 
 
 def _finite(value: object) -> object:
@@ -119,7 +154,10 @@ def _table(summary: dict[str, Any]) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=f"{summary['kind']} trial, {summary['vehicle']}, seed {summary['seed']}")
+    title = f"{summary['kind']} trial, {summary['vehicle']}, seed {summary['seed']}"
+    if summary["aborted"]:
+        title = f"ABORTED ({summary['aborted']}): {title}, the flight before the abort"
+    table = Table(title=title)
     table.add_column("figure")
     table.add_column("value", justify="right")
 
@@ -184,12 +222,15 @@ def trial_hover(
     connect: ConnectOpt = None,
     arms: ArmsOpt = None,
     companion_link: CompanionLinkOpt = None,
+    live: LiveOpt = None,
+    live_port: LivePortOpt = DEFAULT_LIVE_PORT,
+    live_save: LiveSaveOpt = None,
 ) -> None:
     """Take off, hold the setpoint for the given time with the payload mounted, land."""
     flags: dict[str, Any] = {"vehicle": vehicle, "solver": solver, "firmware": firmware, "seed": seed}
     flags["flight.hover_s"] = duration
     flags |= {"payload.mass_kg": payload_mass, "payload.at_m": payload_at, "flown_as": "mission" if mission else None}
-    _run("hover", spec, flags, record, as_json, connect, arms, companion_link)
+    _run("hover", spec, flags, record, as_json, connect, arms, companion_link, live, live_port, live_save)
 
 
 @trial_app.command("grasp")
@@ -207,11 +248,14 @@ def trial_grasp(
     connect: ConnectOpt = None,
     arms: ArmsOpt = None,
     companion_link: CompanionLinkOpt = None,
+    live: LiveOpt = None,
+    live_port: LivePortOpt = DEFAULT_LIVE_PORT,
+    live_save: LiveSaveOpt = None,
 ) -> None:
     """Hover, grab the object with the gripper (DO_GRIPPER), carry it, release it, land."""
     flags: dict[str, Any] = {"vehicle": vehicle, "solver": solver, "firmware": firmware, "seed": seed}
     flags |= {"payload.mass_kg": payload_mass, "payload.at_m": payload_at, "flown_as": "mission" if mission else None}
-    _run("grasp", spec, flags, record, as_json, connect, arms, companion_link)
+    _run("grasp", spec, flags, record, as_json, connect, arms, companion_link, live, live_port, live_save)
 
 
 def register(app: typer.Typer) -> None:

@@ -189,6 +189,8 @@ def _arms(run: Run, s: RunStyle, out: Conversion) -> None:
         Static(L.ARMS, rr.LineStrips3D.from_fields(colors=colors, radii=[0.008] * 4)),
         Static(L.THRUST, rr.Arrows3D.from_fields(colors=colors, radii=[0.005] * 4)),
     )
+    if not run.has("/arms/state") and run.live:  # the servos' first state may be on its way
+        return
     if not run.has("/arms/state"):
         _missing(out, "/arms/state", "the arm angle series are; the arms are drawn in the X configuration")
         rotors = rotor_positions_body_m(X_CONFIG_RAD, width_m, arm_m)
@@ -301,7 +303,10 @@ def _mass_properties(run: Run, s: RunStyle, out: Conversion) -> None:
     payload_drawn = False
     for topic, what, mass_path, cog_path, marker_path, color in sources:
         if not run.has(topic):
-            _missing(out, topic, f"the {what} of mass, CoG and payload is")
+            if run.live and topic in run.seen_topics:  # the batches that have it draw the payload from it
+                payload_drawn = True
+            else:
+                _missing(out, topic, f"the {what} of mass, CoG and payload is")
             continue
         times, msgs = run.times(topic), run.messages(topic, m.MassEstimate)
         if what == "estimate":  # the companion's own verdict: plot what it could act on
@@ -318,17 +323,19 @@ def _mass_properties(run: Run, s: RunStyle, out: Conversion) -> None:
             Columns(mass_path, rr.Scalars, times, {"scalars": mass}, source=topic),
             Columns(cog_path, rr.Scalars, times, {"scalars": cog[:, :2]}, source=topic),
             Columns(marker_path, rr.Points3D, times, {"positions": cog}, source=topic),
-            _series(mass_path, [f"mass {what}"], [color], s),
+            # the estimates are points, one per estimate: a line between two sparse estimates would
+            # draw a ramp the companion never estimated; the truth is a line (it is sampled densely)
+            _series(mass_path, [f"mass {what}"], [color], s, points=what == "estimate"),
             _series(
                 cog_path,
                 [f"CoG x {what}", f"CoG y {what}"],
                 list(style.AXIS_COLORS[:2]) if what == "truth" else [style.lighter(c) for c in style.AXIS_COLORS[:2]],
                 s,
+                points=what == "estimate",
             ),
-            Static(
-                marker_path,
-                rr.Points3D.from_fields(colors=[s.color(color)], radii=[0.012], labels=[s.name(f"CoG {what}")]),
-            ),
+            # no text label: the truth and a good estimate sit a few mm apart and their labels would
+            # overprint each other and the setpoint's; the 3-D view's title names the colours
+            Static(marker_path, rr.Points3D.from_fields(colors=[s.color(color)], radii=[0.012])),
         )
         if payload_drawn:
             continue
@@ -383,7 +390,7 @@ def _setpoint(run: Run, s: RunStyle, out: Conversion) -> None:
         ),
         Static(
             L.SETPOINT,
-            rr.Points3D.from_fields(colors=[s.color(style.SETPOINT)], radii=[0.015], labels=[s.name("setpoint")]),
+            rr.Points3D.from_fields(colors=[s.color(style.SETPOINT)], radii=[0.015]),
         ),
     )
 
