@@ -60,6 +60,7 @@ def serve(
     from bench.service.config import BACKENDS, ServiceConfig, resolve_token
     from bench.service.devices import default_stand_recording
     from bench.service.history import set_aside
+    from bench.service.live import UVICORN_WS
     from bench.service.lock import data_lock
 
     check_int("--port", port, ge=1, le=65535)
@@ -116,7 +117,7 @@ def serve(
             typer.echo(note, err=True)
         # uvicorn stops on SIGTERM and then raises it again: end as an exit, so the lock is released in order
         signal.signal(signal.SIGTERM, lambda _sig, _frame: sys.exit(128 + signal.SIGTERM))
-        uvicorn.run(app, host=host, port=port, log_level="warning", ws_ping_interval=20.0)
+        uvicorn.run(app, host=host, port=port, log_level="warning", **UVICORN_WS)
 
 
 def register(app: typer.Typer) -> None:

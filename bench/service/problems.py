@@ -38,7 +38,14 @@ P409: Responses = {
     409: {"model": Problem, "description": "the device is busy with another job, or the backend lacks it"}
 }
 P422: Responses = {422: {"model": Problem, "description": "the body or a parameter is invalid (the field is named)"}}
-P503: Responses = {503: {"model": Problem, "description": "the job history cannot be read or written (a full disk)"}}
+P503: Responses = {
+    503: {
+        "model": Problem,
+        "description": "busy: every slot of this heavy work is taken (try again after Retry-After seconds), "
+        "or the job history cannot be read or written (a full disk)",
+        "headers": {"Retry-After": {"schema": {"type": "integer"}, "description": "seconds, when busy"}},
+    }
+}
 #: an absolute path in a message (not a route, not inside a URL such as serial:///dev/x)
 _ABSOLUTE = re.compile(r"(?<![\w/:.])/(?!api/|static/|docs|openapi|dev/)(?:[^\s/'\"():,;]+/)+([^\s/'\"():,;]*)")
 

@@ -43,7 +43,7 @@ def layout(tmp_path: Path) -> tuple[Path, Path]:
 def test_the_listing_shows_only_the_folder_s_own_files_and_no_link_leads_out(layout: tuple[Path, Path]) -> None:
     data, outside = layout
     app = create_app(ServiceConfig(data=data, token=TOKEN, backend="replay", replay_recording=SWEEP))
-    with TestClient(app, raise_server_exceptions=False) as c:
+    with TestClient(app, raise_server_exceptions=False, base_url="http://127.0.0.1") as c:
         listed = c.get("/api/recordings")
         assert listed.status_code == 200, listed.text
         by_name = {r["name"]: r for r in listed.json()}

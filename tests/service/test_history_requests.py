@@ -43,7 +43,7 @@ def app_on(data: Path) -> Any:
 
 @pytest.fixture
 def client(folders: tuple[Path, Path]) -> Iterator[TestClient]:
-    with TestClient(app_on(folders[0]), raise_server_exceptions=False) as c:
+    with TestClient(app_on(folders[0]), raise_server_exceptions=False, base_url="http://127.0.0.1") as c:
         yield c
 
 
@@ -81,7 +81,7 @@ def test_a_string_the_history_cannot_hold_is_refused_before_a_job_exists(
 
 def test_an_old_row_holding_a_lone_surrogate_is_shown_escaped_not_a_500(folders: tuple[Path, Path]) -> None:
     data, _store = folders
-    with TestClient(app_on(data)) as c:  # a history made by this service ...
+    with TestClient(app_on(data), base_url="http://127.0.0.1") as c:  # a history made by this service ...
         assert c.get("/api/jobs").json() == []
     with sqlite3.connect(data / "jobs.sqlite") as db:  # ... and a row an older one let in
         db.execute(
@@ -90,7 +90,7 @@ def test_an_old_row_holding_a_lone_surrogate_is_shown_escaped_not_a_500(folders:
             ('{"spec": {"name": "\\ud800"}}', "sweep \ud800".encode("utf-8", "surrogatepass"), "not json"),
         )
     for _restart in range(2):
-        with TestClient(app_on(data), raise_server_exceptions=False) as c:
+        with TestClient(app_on(data), raise_server_exceptions=False, base_url="http://127.0.0.1") as c:
             listed = c.get("/api/jobs")
             assert listed.status_code == 200, listed.text
             (job,) = listed.json()
@@ -119,14 +119,14 @@ def test_loose_types_are_refused_naming_the_field(client: TestClient, url: str, 
 
 def test_ids_never_repeat_after_a_history_reset_and_no_recording_is_overwritten(folders: tuple[Path, Path]) -> None:
     data, _store = folders
-    with TestClient(app_on(data)) as c:
+    with TestClient(app_on(data), base_url="http://127.0.0.1") as c:
         first = wait_final(c, c.post("/api/calibrations", json={"sweep": "quick"}, headers=AUTH).json()["id"])
     assert first["status"] == "succeeded", first
     old = data / "recordings" / first["recording"]
     kept = old.read_bytes()
     for side in ("", "-wal", "-shm"):  # the history reset: its files gone, the recordings kept
         (data / f"jobs.sqlite{side}").unlink(missing_ok=True)
-    with TestClient(app_on(data)) as c:
+    with TestClient(app_on(data), base_url="http://127.0.0.1") as c:
         second = wait_final(c, c.post("/api/calibrations", json={"sweep": "quick"}, headers=AUTH).json()["id"])
     assert second["status"] == "succeeded", second
     assert second["id"] > first["id"]
@@ -164,7 +164,7 @@ def test_no_error_quotes_the_data_folder(folders: tuple[Path, Path]) -> None:
     data.mkdir(parents=True)
     (data / "params").write_text("a file where the service wants a folder\n")
     app = create_app(ServiceConfig(data=data, token=TOKEN, backend="sim"))
-    with TestClient(app, raise_server_exceptions=False) as c:
+    with TestClient(app, raise_server_exceptions=False, base_url="http://127.0.0.1") as c:
         answer = c.post("/api/params/pull", headers=AUTH)  # the pulled file cannot be written into DATA/params
     assert 400 <= answer.status_code < 500, answer.text
     assert str(data.parent) not in answer.text and answer.json()["detail"].startswith("DATA/params:"), answer.text

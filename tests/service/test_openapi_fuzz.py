@@ -77,7 +77,11 @@ def salted(value: Any, data: st.DataObject, *, surrogates: bool = True) -> Any:
 
 
 ROOT, APP = _app()
-schema = schemathesis.openapi.from_asgi("/openapi.json", APP).exclude(path="/api/sweeps", method="POST")
+#: the service answers only a Host that is its own (DNS rebinding, bench.service.browser): not "testserver"
+HOST = "http://127.0.0.1"
+schema = schemathesis.openapi.from_asgi("/openapi.json", APP, headers={"Host": "127.0.0.1"}).exclude(
+    path="/api/sweeps", method="POST"
+)
 
 
 #: one test per operation (schemathesis's own parametrize gives them one node id, which pytest-xdist
@@ -96,6 +100,6 @@ def test_no_server_error_and_no_schema_violation(operation, monkeypatch) -> None
             case.body = json.dumps(salted(case.body, data)).encode("ascii")
         if case.query:  # a URL carries UTF-8 only: control characters, no lone surrogates
             case.query = salted(case.query, data, surrogates=False)
-        case.call_and_validate(headers={"Authorization": f"Bearer {TOKEN}"}, checks=CHECKS)
+        case.call_and_validate(base_url=HOST, headers={"Authorization": f"Bearer {TOKEN}"}, checks=CHECKS)
 
     run()
