@@ -16,11 +16,17 @@ bound (:data:`UVICORN_WS`), so it never buffers more than that of any client.
 A section a job filled (its value names the job: ``{"job": ID, ...}``: ``vehicle``, ``stand``) is
 taken out of the state when the job's device is freed (:meth:`LiveHub.job` with None): the stream
 shows no vehicle after the trial ended.
+
+History: the hub keeps the flying vehicle's last :data:`HISTORY_S` of ``(t_s, rotor_thrust_n,
+theta_deg)``, and a new client's first message is ``{"history": {"vehicle": [[t, [..4], [..4]], ...]}}``:
+a page opened mid-flight draws the last 20 s at once instead of starting empty. It goes with the
+vehicle section when the trial ends.
 """
 
 from __future__ import annotations
 
 import asyncio
+import collections
 import contextlib
 import json
 import threading
@@ -33,6 +39,8 @@ from fastapi import WebSocket, WebSocketDisconnect
 from bench.service.store import plain
 
 RATE_HZ = 20.0
+#: the vehicle's recent samples a new client gets first (the operator page plots the last 20 s)
+HISTORY_S = 20.0
 #: a second of messages: more than that unread and the client is dropped
 QUEUE_DEPTH = int(RATE_HZ)
 #: clients following at once (the operator page is one; the load test of `make bench` runs 50)
@@ -62,6 +70,8 @@ class LiveHub:
         self.period_s = 1.0 / rate_hz
         self._lock = threading.Lock()
         self._state: dict[str, Any] = {"jobs": {}}
+        #: (t_s, rotor_thrust_n, theta_deg) of the flying vehicle, the last HISTORY_S
+        self._history: collections.deque[tuple[float, Any, Any]] = collections.deque()
         self._clients: set[Client] = set()
         self.dropped = 0
         self.seq = 0
@@ -70,6 +80,22 @@ class LiveHub:
     def update(self, section: str, value: Any) -> None:
         with self._lock:
             self._state[section] = value
+            if section == "vehicle" and isinstance(value, dict) and isinstance(value.get("t_s"), int | float):
+                self._remember(float(value["t_s"]), value.get("rotor_thrust_n"), value.get("theta_deg"))
+
+    def _remember(self, t_s: float, thrust: Any, theta: Any) -> None:
+        h = self._history
+        if h and t_s < h[-1][0]:  # another flight's clock
+            h.clear()
+        if h and t_s == h[-1][0]:
+            return
+        h.append((t_s, thrust, theta))
+        while h and h[0][0] < t_s - HISTORY_S:
+            h.popleft()
+
+    def history(self) -> list[tuple[float, Any, Any]]:
+        with self._lock:
+            return list(self._history)
 
     def job(self, device: str, value: dict[str, Any] | None) -> None:
         """The job running on ``device`` (None: none; the sections that job filled go with it)."""
@@ -81,6 +107,8 @@ class LiveHub:
                     for section, data in list(self._state.items()):
                         if section != "jobs" and isinstance(data, dict) and data.get("job") == ended.get("id"):
                             del self._state[section]
+                            if section == "vehicle":
+                                self._history.clear()
             else:
                 jobs[device] = value
             self._state["jobs"] = jobs
@@ -95,6 +123,10 @@ class LiveHub:
         if len(self._clients) >= MAX_CLIENTS:
             return None
         client = Client()
+        history = self.history()
+        if history:  # the first message: what the plots would have drawn had the client been there
+            text = json.dumps(plain({"history": {"vehicle": history}}), allow_nan=False)
+            client.queue.put_nowait(text)
         self._clients.add(client)
         return client
 

@@ -53,6 +53,13 @@ def test_the_page_starts_a_trial_plots_it_live_and_stops_it(service: Service, tm
             assert int(page.get_attribute("#theta-plot", "data-points")) > first
             page.wait_for_selector(f"#jobs tr[data-job='{job_id}'][data-status=running]")
             page.screenshot(path=str(tmp_path / "page.png"))
+            # a page opened mid-flight starts with the flight's recent past, not empty charts: its
+            # first message holds the last 20 s, so within a second it has far more than 20 Hz gives
+            late = browser.new_page(viewport={"width": 1280, "height": 1000})
+            late.goto(service.url + "/")
+            late.wait_for_selector("#link.ok")
+            late.wait_for_function("Number(document.querySelector('#thrust-plot').dataset.points) > 60", timeout=1500)
+            late.close()
             page.click("#estop")
             page.wait_for_function("document.querySelector('#message').textContent.startsWith('E-STOP')")
             assert f"landing (job {job_id})" in page.text_content("#message")

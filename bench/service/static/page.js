@@ -26,36 +26,53 @@ async function api(method, path, body) {
 }
 
 // --- live plots -------------------------------------------------------------------------------
+// Each plot: the last WINDOW_S of its series, a y axis (its unit in the caption under it), a time
+// axis in the flight's seconds (a tick every 5 s), and a legend of its own names (rotors, arms).
 class Plot {
-  constructor(canvas) { this.canvas = canvas; this.series = []; this.points = 0; }
+  constructor(canvas, names) { this.canvas = canvas; this.names = names; this.series = []; this.points = 0; }
   add(t, values) {
     if (!values) return;
+    if (this.series.length && t < this.series[this.series.length - 1][0]) this.series = [];  // a new flight
     this.series.push([t, values]);
     while (this.series.length && this.series[0][0] < t - WINDOW_S) this.series.shift();
     this.points += 1;
     this.canvas.dataset.points = String(this.points);
   }
+  clear() { this.series = []; }
   draw() {
     const c = this.canvas.getContext("2d"), w = this.canvas.width, h = this.canvas.height;
     c.clearRect(0, 0, w, h);
-    if (this.series.length < 2) return;
+    c.fillStyle = "#555"; c.font = "11px sans-serif";
+    if (this.series.length < 2) { c.fillText("no flight: the last 20 s show here while a trial flies", 50, h / 2); return; }
     const t1 = this.series[this.series.length - 1][0], t0 = t1 - WINDOW_S;
     let lo = Infinity, hi = -Infinity;
     for (const [, v] of this.series) for (const x of v) { lo = Math.min(lo, x); hi = Math.max(hi, x); }
     if (hi - lo < 1e-6) { hi += 1; lo -= 1; }
     const pad = 0.08 * (hi - lo); lo -= pad; hi += pad;
-    const X = (t) => 40 + (w - 50) * (t - t0) / WINDOW_S, Y = (y) => h - 20 - (h - 30) * (y - lo) / (hi - lo);
-    c.fillStyle = "#555"; c.font = "11px sans-serif";
-    c.fillText(hi.toFixed(1), 2, 14); c.fillText(lo.toFixed(1), 2, h - 22);
+    const left = 48, right = 10, top = 10, bottom = 36;
+    const X = (t) => left + (w - left - right) * (t - t0) / WINDOW_S;
+    const Y = (y) => h - bottom - (h - top - bottom) * (y - lo) / (hi - lo);
+    c.strokeStyle = "#ddd"; c.lineWidth = 1;
+    for (let k = 0; k <= 4; k++) {  // y: five ticks in the plot's unit
+      const y = lo + (hi - lo) * k / 4;
+      c.beginPath(); c.moveTo(left, Y(y)); c.lineTo(w - right, Y(y)); c.stroke();
+      c.fillText(y.toFixed(Math.abs(hi - lo) < 5 ? 2 : 1), 2, Y(y) + 4);
+    }
+    for (let t = Math.ceil(t0 / 5) * 5; t <= t1; t += 5) {  // time: the flight's seconds
+      c.beginPath(); c.moveTo(X(t), top); c.lineTo(X(t), h - bottom); c.stroke();
+      c.fillText(t.toFixed(0) + " s", X(t) - 10, h - bottom + 13);
+    }
     for (let k = 0; k < this.series[0][1].length; k++) {
-      c.strokeStyle = COLORS[k % COLORS.length]; c.beginPath();
+      c.strokeStyle = COLORS[k % COLORS.length]; c.lineWidth = 1.5; c.beginPath();
       this.series.forEach(([t, v], i) => (i ? c.lineTo(X(t), Y(v[k])) : c.moveTo(X(t), Y(v[k]))));
       c.stroke();
-      c.fillStyle = COLORS[k % COLORS.length]; c.fillText("arm " + (k + 1), 45 + 50 * k, h - 5);
+      c.fillStyle = COLORS[k % COLORS.length];
+      c.fillText(this.names[k] || String(k + 1), left + 60 * k, h - 4);
     }
   }
 }
-const thrustPlot = new Plot($("#thrust-plot")), thetaPlot = new Plot($("#theta-plot"));
+const ROTORS = ["rotor 1", "rotor 2", "rotor 3", "rotor 4"], ARMS = ["arm 1", "arm 2", "arm 3", "arm 4"];
+const thrustPlot = new Plot($("#thrust-plot"), ROTORS), thetaPlot = new Plot($("#theta-plot"), ARMS);
 let lastVehicleT = null;
 
 // The token never goes in the URL: it travels as a WebSocket subprotocol, "base64url.bearer.bench."
@@ -77,6 +94,11 @@ function connectLive() {
   };
   ws.onmessage = (event) => {
     const state = JSON.parse(event.data);
+    if (state.history) {  // the first message: the flight's last 20 s, so a page opened mid-flight is not empty
+      thrustPlot.clear(); thetaPlot.clear();
+      for (const [t, thrust, theta] of state.history.vehicle || []) { thrustPlot.add(t, thrust); thetaPlot.add(t, theta); }
+      return;
+    }
     const v = state.vehicle;
     if (v && v.t_s !== lastVehicleT) {
       lastVehicleT = v.t_s;
