@@ -8,9 +8,7 @@ replay of the finished MCAP (``bench replay``'s ``build_replay`` + ``save_rrd``)
 from __future__ import annotations
 
 import itertools
-import shutil
 import sys
-import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -24,23 +22,7 @@ from bench.telemetry import messages as m
 from bench.telemetry.recorder import Recorder
 from bench.trials.lockstep import fly_lockstep
 from bench.trials.spec import TrialSpec
-
-rerun_chunk = pytest.importorskip("rerun.chunk")
-
-
-def rows_by_entity(rrd: Path, copy_to: Path) -> dict[str, int]:
-    """Entity path -> its temporal rows (0 for a static-only entity), read from a copy of ``rrd``
-    (the live file is still being written: it has no footer yet, and the reader says so)."""
-    shutil.copy(rrd, copy_to)
-    out: dict[str, int] = {}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # "RRD file has no footer": a file still being written
-        for chunk in rerun_chunk.RrdReader(copy_to).stream():
-            entity = chunk.entity_path.lstrip("/")
-            if entity.startswith("__"):  # the recording's properties
-                continue
-            out[entity] = out.get(entity, 0) + (0 if chunk.is_static else chunk.num_rows)
-    return out
+from tests.dashboards.rrd_rows import rows_by_entity
 
 
 def test_a_lockstep_flight_grows_live_and_ends_as_its_replay(tmp_path: Path) -> None:

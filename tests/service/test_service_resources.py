@@ -44,7 +44,9 @@ def test_cancel_lands_a_trial_and_its_recording_converts_to_rerun(service: Servi
         assert done["status"] == "cancelled" and done["result"]["landed"] is True
         assert c.post(f"/api/jobs/{job['id']}/cancel", headers=service.auth).status_code == 409  # not running
         name = done["recording"]
-        rrd = c.get(f"/api/recordings/{name}/rrd")
+        # a conversion runs in a niced worker process (bench/service/limits.py): on two loaded cores it
+        # gets what the tests beside it leave, so it is given longer than the client's 30 s
+        rrd = c.get(f"/api/recordings/{name}/rrd", timeout=180.0)
         assert rrd.status_code == 200
     path = service.data / "recordings" / name.replace(".mcap", ".rrd")
     assert path.read_bytes() == rrd.content

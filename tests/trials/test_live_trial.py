@@ -9,33 +9,15 @@ view is left listening.
 
 from __future__ import annotations
 
-import shutil
 import subprocess
 import sys
 import time
 import urllib.request
-import warnings
 from pathlib import Path
-
-import pytest
 
 from bench.dashboards import layout as L
 from bench.dashboards.convert import build_replay, save_rrd
-
-rerun_chunk = pytest.importorskip("rerun.chunk")
-
-
-def rows_by_entity(rrd: Path, copy_to: Path) -> dict[str, int]:
-    """Entity path -> its temporal rows, from a copy of ``rrd`` (still being written)."""
-    shutil.copy(rrd, copy_to)
-    out: dict[str, int] = {}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # "RRD file has no footer": a file still being written
-        for chunk in rerun_chunk.RrdReader(copy_to).stream():
-            entity = chunk.entity_path.lstrip("/")
-            if not entity.startswith("__"):
-                out[entity] = out.get(entity, 0) + (0 if chunk.is_static else chunk.num_rows)
-    return out
+from tests.dashboards.rrd_rows import rows_by_entity
 
 
 def listening_addresses(port: int) -> set[str]:

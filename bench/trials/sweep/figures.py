@@ -184,6 +184,15 @@ def plot_thrust(rows: Sequence[Row], grid: HoverGrid, path: Path) -> Path:
     return _save(fig, path)
 
 
+def _has_positive(ax: Any) -> bool:
+    """Whether any line drawn on ``ax`` has a finite value above zero (a log axis needs one)."""
+    for line in ax.get_lines():
+        y = np.asarray(line.get_ydata(), dtype=float)
+        if np.any(np.isfinite(y) & (y > 0)) and line.get_transform() is ax.transData:
+            return True
+    return False
+
+
 #: the position-error differences are drawn linear within this many mm of zero, logarithmic beyond
 DIFF_LINEAR_MM = 0.5
 
@@ -216,7 +225,8 @@ def plot_position_error(rows: Sequence[Row], grid: HoverGrid, path: Path) -> Pat
         # a crash-bound hold (10 cm of error) beside holds that differ by tenths of a millimetre: on a
         # linear axis the one flattens the others, so the error is drawn on a log axis and the
         # differences on a symmetric log axis, linear within +-DIFF_LINEAR_MM
-        ax.set_yscale("log")
+        if _has_positive(ax):  # a grid of crashes alone has no error to draw, on any axis
+            ax.set_yscale("log")
         ax_d.set_yscale("symlog", linthresh=DIFF_LINEAR_MM)
     axes[0][0].set_ylabel(f"RMS 3-D position error, last {grid.hold_s:g} s (cm, log)")
     axes[1][0].set_ylabel(f"difference on the same seed (mm, linear within +-{DIFF_LINEAR_MM:g})")
