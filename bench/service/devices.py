@@ -29,6 +29,7 @@ import logging
 import math
 import threading
 from collections.abc import Callable
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -241,16 +242,26 @@ class Devices:
         c = self.config
         return c.arms_url if c.backend == "hw" else ("sim://" if c.backend == "sim" else None)
 
-    def probe(self, running: dict[str, int]) -> dict[str, Any]:
-        """Open each idle device and ask it how it is (a device a job holds is left alone)."""
+    def probe(
+        self, running: dict[str, int], reserve: Callable[[str, str], AbstractContextManager[None]] | None = None
+    ) -> dict[str, Any]:
+        """Open each idle device and ask it how it is (a device a job holds is left alone).
+
+        ``reserve(device, holder)`` (the job manager's :meth:`~bench.service.jobs.JobManager.reserve`)
+        holds each device while it is open, so no job can start on it meanwhile and a device that
+        became busy since ``running`` was read is skipped: the check and the hold are one step."""
         from bench.connect import open_arms, open_stand
+        from bench.service.jobs import Busy
+
+        def held(device: str) -> AbstractContextManager[None]:
+            return reserve(device, "a device probe") if reserve is not None else contextlib.nullcontext()
 
         out: dict[str, Any] = {}
         if "stand" in running:
             out["stand"] = {"ok": None, "skipped": f"in use by job {running['stand']}"}
         else:
             try:
-                with open_stand(self.stand_url()) as stand:
+                with held("stand"), open_stand(self.stand_url()) as stand:
                     info = stand.info
                     out["stand"] = {
                         "ok": True,
@@ -258,6 +269,8 @@ class Devices:
                         "firmware": info.firmware,
                         "protocol": info.protocol_version,
                     }
+            except Busy as exc:
+                out["stand"] = {"ok": None, "skipped": str(exc)}
             except UserError as exc:
                 out["stand"] = {"ok": False, "error": str(exc)}
         url = self.arms_url()
@@ -267,11 +280,13 @@ class Devices:
             out["arms"] = {"ok": None, "skipped": f"in use by job {running['vehicle']}"}
         else:
             try:
-                with open_arms(url) as arms:
+                with held("vehicle"), open_arms(url) as arms:  # the arms fly with the vehicle's jobs
                     st = arms.state()
                 out["arms"] = {"ok": not st.faulted, "servos": [_servo(r) for r in st.servos]}
                 if st.faults:
                     out["arms"]["faults"] = [str(f) for f in st.faults]
+            except Busy as exc:
+                out["arms"] = {"ok": None, "skipped": str(exc)}
             except UserError as exc:
                 out["arms"] = {"ok": False, "error": str(exc)}
         return out

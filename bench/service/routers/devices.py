@@ -57,7 +57,7 @@ async def get_devices(
     last e-stop did to a device no job held (``estop``)."""
     out = devices.status(hub.snapshot().get("vehicle"), jobs.running())
     if probe:
-        out["probe"] = await limits.probes.run(devices.probe, jobs.running())
+        out["probe"] = await limits.probes.run(devices.probe, jobs.running(), jobs.reserve)
     return out
 
 
