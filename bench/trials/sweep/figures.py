@@ -22,6 +22,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.ticker import FuncFormatter
 
 from bench.model.vehicle import Payload
 from bench.trials.sweep.analysis import expected
@@ -193,6 +194,8 @@ def _has_positive(ax: Any) -> bool:
     return False
 
 
+#: tick labels as plain numbers (2, 10, 20), not matplotlib's 2 x 10^1 on a log axis
+PLAIN = FuncFormatter(lambda value, _pos: f"{value:g}")
 #: the position-error differences are drawn linear within this many mm of zero, logarithmic beyond
 DIFF_LINEAR_MM = 0.5
 
@@ -227,23 +230,24 @@ def plot_position_error(rows: Sequence[Row], grid: HoverGrid, path: Path) -> Pat
         # differences on a symmetric log axis, linear within +-DIFF_LINEAR_MM
         if _has_positive(ax):  # a grid of crashes alone has no error to draw, on any axis
             ax.set_yscale("log")
+            ax.yaxis.set_major_formatter(PLAIN)
+            ax.yaxis.set_minor_formatter(PLAIN)
         ax_d.set_yscale("symlog", linthresh=DIFF_LINEAR_MM)
+        lo, hi = ax_d.get_ylim()
+        ax_d.set_yticks([t for t in (-100, -10, -1, 0, 1, 10, 100) if lo <= t <= hi])
+        ax_d.yaxis.set_major_formatter(PLAIN)
     axes[0][0].set_ylabel(f"RMS 3-D position error, last {grid.hold_s:g} s (cm, log)")
-    axes[1][0].set_ylabel(f"difference on the same seed (mm, linear within +-{DIFF_LINEAR_MM:g})")
-    # the legends below the plots, never over a bar
-    for row, ax in ((0, axes[0][0]), (1, axes[1][0])):
-        handles, labels = ax.get_legend_handles_labels()
-        if handles:  # one variant alone has no differences to show
-            axes[row][len(directions) // 2].legend(
-                handles,
-                labels,
-                fontsize=7,
-                loc="upper center",
-                bbox_to_anchor=(0.5, -0.13 if row else -0.04),
-                ncol=len(labels),
-                frameon=False,
-            )
-    return _save(fig, path)
+    axes[1][0].set_ylabel(f"same-seed difference (mm; linear in +-{DIFF_LINEAR_MM:g})")
+    # one legend per row, under the figure: never over a bar, and not squeezing a plot
+    handles, labels = [], []
+    for ax in (axes[0][0], axes[1][0]):
+        h, lab = ax.get_legend_handles_labels()
+        handles += h
+        labels += lab
+    if handles:
+        fig.legend(handles, labels, fontsize=8, loc="lower center", ncol=3, frameon=False)
+        fig.tight_layout(rect=(0.0, 0.07, 1.0, 1.0))
+    return _save(fig, path, tight=not handles)
 
 
 def plot_grasp(record: dict[str, Any], path: Path) -> Path:
@@ -269,8 +273,9 @@ def plot_grasp(record: dict[str, Any], path: Path) -> Path:
     return _save(fig, path)
 
 
-def _save(fig: Any, path: Path) -> Path:
-    fig.tight_layout()
+def _save(fig: Any, path: Path, *, tight: bool = True) -> Path:
+    if tight:
+        fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)
     plt.close(fig)
