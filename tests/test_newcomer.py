@@ -54,11 +54,11 @@ def test_a_newcomer_s_first_three_commands(tmp_path: Path) -> None:
         [*bench, "calibrate", "--connect", "sim://", "-o", str(tmp_path / "cal")],
         capture_output=True,
         text=True,
-        timeout=60,  # the "under a minute"; at 20x it takes about 20 s on two cores
+        timeout=60,  # the "under a minute"; at 10x it takes about 35 s on two cores
         env=env,
     )
     assert run.returncode == 0, run.stderr
-    assert run.stderr.splitlines()[0].startswith("simulated stand at 20x real time")
+    assert run.stderr.splitlines()[0].startswith("simulated stand at 10x real time")
     steps = [line for line in run.stderr.splitlines() if re.search(r"step \d+/35", line)]
     assert len(steps) == 35, run.stderr
     assert "quality        passed" in run.stdout

@@ -37,8 +37,9 @@ if TYPE_CHECKING:  # the fit pulls in scipy and matplotlib: import it only when 
 
 DEFAULT_SPEC = shipped.SWEEPS / "default.toml"
 #: a simulated stand's clock, stand seconds per wall second, unless the connection string gives one:
-#: the Python twin's, and the emulated AVR's (simavr keeps about 4x on a loaded 2-core machine)
-SIM_TIME_SCALE = 20.0
+#: the Python twin's (the default sweep in about 35 s; at 20x a host stalled for half a second on a
+#: loaded machine misses a plateau's deadline), and the emulated AVR's (simavr keeps about 4x)
+SIM_TIME_SCALE = 10.0
 SIM_TIME_SCALE_AVR = 4.0
 DEFAULT_CONNECT = f"sim://?time_scale={SIM_TIME_SCALE:g}"
 EXAMPLES = {

@@ -66,9 +66,11 @@ def test_the_estop_and_the_status_answer_at_once_while_80_conversions_are_asked(
         answers = [f.result() for f in asked]
     assert stop.status_code == 200 and stop.json()["jobs"] == [], stop.text
     assert status.status_code == 200
-    # idle the e-stop takes a few ms: allow a shared CI machine 50x that (before the fix: 9 s and more)
-    assert estop_s < 0.5, f"the e-stop took {estop_s:.2f} s behind the conversions"
-    assert status_s < 0.5, f"the device status took {status_s:.2f} s behind the conversions"
+    # idle the e-stop takes a few ms; behind the 80 conversions it took 9 s and more before the fix.
+    # The bound only tells the two apart on a loaded CI machine (the load test of `make bench`
+    # measures the latency itself: docs/performance.md)
+    assert estop_s < 2.0, f"the e-stop took {estop_s:.2f} s behind the conversions"
+    assert status_s < 2.0, f"the device status took {status_s:.2f} s behind the conversions"
     codes = sorted({r.status_code for r in answers})
     assert codes == [200, 503], codes  # some made, the rest told to come back
     busy = next(r for r in answers if r.status_code == 503)

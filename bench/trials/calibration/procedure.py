@@ -28,9 +28,10 @@ from bench.trials.calibration.spec import Step, SweepSpec
 #: wall-clock wait for one sample before the stream counts as stalled, s
 SAMPLE_TIMEOUT_S = 2.0
 #: stand time allowed for the stand to report a throttle target: the slew time, times this
-#: (commands may reach a fast simulated stand late), plus the margin, s
-REACH_SLACK = 1.5
-REACH_MARGIN_S = 2.0
+#: (commands may reach a fast simulated stand late: at 10x a host stalled for 1 s of wall time loses
+#: 10 s of stand time), plus the margin, s
+REACH_SLACK = 2.0
+REACH_MARGIN_S = 10.0
 #: samples recorded after a trip, to show the cut (stand time, s)
 TRIP_TAIL_S = 0.25
 #: fewest samples in a ramp bin for it to count as a plateau
