@@ -31,6 +31,7 @@ from fastapi.requests import HTTPConnection
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from bench.service.config import ServiceConfig
+from bench.service.dependencies import ConfigDep
 from bench.service.problems import HTTPProblem
 
 #: the ``Authorization: Bearer`` scheme, for the OpenAPI document (the check is :func:`given_token`)
@@ -101,14 +102,6 @@ def given_token(conn: HTTPConnection) -> str | None:
     return None
 
 
-async def get_config(conn: HTTPConnection) -> ServiceConfig:
-    config: ServiceConfig = conn.app.state.config
-    return config
-
-
-ConfigNow = Annotated[ServiceConfig, Depends(get_config)]
-
-
 def check_token(conn: HTTPConnection, config: ServiceConfig) -> None:
     """:class:`HTTPProblem` 401 unless the request carries the service's token."""
     token = given_token(conn)
@@ -116,18 +109,18 @@ def check_token(conn: HTTPConnection, config: ServiceConfig) -> None:
         raise HTTPProblem(401, NEEDS_TOKEN, "authorization", {"WWW-Authenticate": "Bearer"})
 
 
-async def require_operator(conn: HTTPConnection, config: ConfigNow, _documented: Credentials) -> None:
+async def require_operator(conn: HTTPConnection, config: ConfigDep, _documented: Credentials) -> None:
     """The token, wherever the service listens."""
     check_token(conn, config)
 
 
-async def require_reader(conn: HTTPConnection, config: ConfigNow, _documented: Credentials) -> None:
+async def require_reader(conn: HTTPConnection, config: ConfigDep, _documented: Credentials) -> None:
     """The token when the service listens beyond loopback; nothing on loopback."""
     if not config.loopback:
         check_token(conn, config)
 
 
-async def require_live_reader(ws: WebSocket, config: ConfigNow) -> None:
+async def require_live_reader(ws: WebSocket, config: ConfigDep) -> None:
     """As :func:`require_reader` for the live WebSocket; refused, the socket is closed with 1008
     (policy violation) before it is accepted."""
     if config.loopback:

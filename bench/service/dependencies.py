@@ -1,8 +1,10 @@
 """What a route gets from the service, as FastAPI dependencies: its shared state and the things a path names.
 
 :func:`~bench.service.api.create_app` puts the service's state on ``app.state`` (``config``,
-``store``, ``jobs``, ``hub``, ``devices``); ``get_*`` read it back for a request or a WebSocket,
-so a route declares what it uses (``jobs: JobsDep``) and a test app can hold a state of its own.
+``store``, ``jobs``, ``hub``, ``devices``, ``estop``); ``get_*`` read it back for a request or a
+WebSocket, so a route declares what it uses (``jobs: JobsDep``) and a test app can hold a state of
+its own. They are async: reading ``app.state`` never needs one of the shared pool's threads, so an
+async route (the e-stop, the device status) that uses them never waits for one.
 :func:`existing_job` and :func:`named_recording` turn a path's id or name into the thing, or a 404;
 A request that works on a device holds it with :meth:`~bench.service.jobs.JobManager.reserve`
 (the check and the reservation in one step), not with a check here.
@@ -20,6 +22,7 @@ from fastapi.requests import HTTPConnection
 
 from bench.service.config import ServiceConfig
 from bench.service.devices import Devices
+from bench.service.estop import Estop
 from bench.service.jobs import JobManager
 from bench.service.live import LiveHub
 from bench.service.models import RECORDING_NAME
@@ -28,29 +31,34 @@ from bench.service.store import JobStore
 from bench.telemetry.listing import recording_in
 
 
-def get_config(conn: HTTPConnection) -> ServiceConfig:
+async def get_config(conn: HTTPConnection) -> ServiceConfig:
     config: ServiceConfig = conn.app.state.config
     return config
 
 
-def get_store(conn: HTTPConnection) -> JobStore:
+async def get_store(conn: HTTPConnection) -> JobStore:
     store: JobStore = conn.app.state.store
     return store
 
 
-def get_jobs(conn: HTTPConnection) -> JobManager:
+async def get_jobs(conn: HTTPConnection) -> JobManager:
     jobs: JobManager = conn.app.state.jobs
     return jobs
 
 
-def get_hub(conn: HTTPConnection) -> LiveHub:
+async def get_hub(conn: HTTPConnection) -> LiveHub:
     hub: LiveHub = conn.app.state.hub
     return hub
 
 
-def get_devices(conn: HTTPConnection) -> Devices:
+async def get_devices(conn: HTTPConnection) -> Devices:
     devices: Devices = conn.app.state.devices
     return devices
+
+
+async def get_estop(conn: HTTPConnection) -> Estop:
+    estop: Estop = conn.app.state.estop
+    return estop
 
 
 ConfigDep = Annotated[ServiceConfig, Depends(get_config)]
@@ -58,6 +66,7 @@ StoreDep = Annotated[JobStore, Depends(get_store)]
 JobsDep = Annotated[JobManager, Depends(get_jobs)]
 HubDep = Annotated[LiveHub, Depends(get_hub)]
 DevicesDep = Annotated[Devices, Depends(get_devices)]
+EstopDep = Annotated[Estop, Depends(get_estop)]
 
 #: a job's id in a path
 JobId = Annotated[int, PathParam(ge=1, le=2**62)]
