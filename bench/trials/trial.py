@@ -164,9 +164,18 @@ class Sources:
 
 
 async def _monitor(monitor: Monitor, src: Sources) -> None:
-    """The monitor on the wall clock: a sample every 1 / MONITOR_HZ s."""
+    """The monitor on the wall clock: a sample every 1 / MONITOR_HZ s, on a fixed schedule (a late
+    wake-up does not push every later sample back; fallen a whole period behind, it starts afresh
+    rather than sampling in a burst)."""
+    loop = asyncio.get_running_loop()
+    period_s = 1.0 / MONITOR_HZ
+    due_s = loop.time()
     while True:
-        await asyncio.sleep(1.0 / MONITOR_HZ)
+        due_s += period_s
+        now_s = loop.time()
+        if now_s - due_s > period_s:
+            due_s = now_s
+        await asyncio.sleep(max(0.0, due_s - now_s))
         state = src.sitl.vehicle.state if src.sitl is not None else None
         monitor.sample(state)
         if state is None and monitor.f.phase == "hold":  # a real vehicle: its own position estimate
