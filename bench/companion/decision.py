@@ -238,6 +238,9 @@ class Companion:
         self._next_estimate_s = 0.0
         self._next_push_s = 0.0
         self._sent: dict[str, float] = {}
+        #: the last controller_params and what they were computed for
+        self._params_key: tuple[tuple[float, ...], Payload | None] | None = None
+        self._params_values: dict[str, float] = {}
         self._arrived_pending = False
         self._restarts_seen = 0
         self._accepted_seen = 0
@@ -384,6 +387,13 @@ class Companion:
         if self.moving or self._arrived_pending or not self._calm():
             return
         p = self.policy
+        if self._settled_within_noise(est):
+            # the arms are at the optimum of a basis this estimate is within the noise of: the optimum
+            # for it is within the noise too, and near an optimum the power is flat (second order in
+            # the angles), so no saving of 0.5 % can come of it: no solve (docs/companion.md)
+            why = "held: estimate within its noise (at the basis's optimum, not re-solved)"
+            out.decision = self._record(now_s, False, why, self._result, 0.0)
+            return
         payload = self.payload_of(est)
         try:
             result = self._solve(payload or Payload.none())
@@ -423,6 +433,16 @@ class Companion:
         warm = None if self._result is None else np.asarray(self._result.theta_rad)
         return optimal_morphology(self.spec, payload, warm_start=warm)
 
+    def _settled_within_noise(self, est: WindowEstimate) -> bool:
+        """The exact solver's arms are at the basis's optimum and ``est`` is within its noise of the basis."""
+        if self.solver != "exact" or self.basis is None or self._result is None:
+            return False  # eq (10)'s iterate takes its steps on every estimate, so it is solved every time
+        tol = self.policy.arrived_tol_rad
+        at_optimum = all(
+            abs(float(a) - b) < tol for a, b in zip(self._result.theta_rad, self.theta_meas_rad, strict=True)
+        )
+        return at_optimum and not self._estimate_changed(est)
+
     def _calm(self) -> bool:
         """Whether the vehicle is steady enough for the arms to start moving (:class:`Policy`)."""
         s = self.last_flight
@@ -435,7 +455,18 @@ class Companion:
         p = self.policy
         if self.basis is None:
             return "first estimate"
+        changed = self._estimate_changed(est)
+        if changed:
+            return changed
+        if power_here_w > 0 and saving_w / power_here_w >= p.min_saving_rel:
+            return f"predicted saving {saving_w:.2f} W ({100 * saving_w / power_here_w:.1f} %)"
+        return ""
+
+    def _estimate_changed(self, est: WindowEstimate) -> str:
+        """Why ``est`` differs from the basis beyond the noise (mass, then CoG), or ""."""
+        p = self.policy
         b = self.basis
+        assert b is not None
         dm = abs(est.estimate.mass_kg - b.estimate.mass_kg)
         dc = float(np.linalg.norm(np.asarray(est.estimate.cog_body_m[:2]) - np.asarray(b.estimate.cog_body_m[:2])))
         m_noise = max(p.min_mass_change_kg, p.noise_sigmas * math.hypot(est.mass_sigma_kg, b.mass_sigma_kg))
@@ -444,8 +475,6 @@ class Companion:
             return f"estimate changed: mass by {dm:.3f} kg > noise {m_noise:.3f} kg"
         if dc > c_noise:
             return f"estimate changed: CoG by {1000 * dc:.1f} mm > noise {1000 * c_noise:.1f} mm"
-        if power_here_w > 0 and saving_w / power_here_w >= p.min_saving_rel:
-            return f"predicted saving {saving_w:.2f} W ({100 * saving_w / power_here_w:.1f} %)"
         return ""
 
     def _push(self, now_s: float, out: Step, *, force: bool) -> None:
@@ -461,7 +490,11 @@ class Companion:
             if arrived or force:
                 self._arrived_pending = False
             return
-        values = controller_params(self.spec, theta, self.payload_of(est))
+        payload = self.payload_of(est)
+        key = (self.theta_meas_rad, payload)
+        if self._params_key != key:  # eq (13) again only when the arms or the payload moved
+            self._params_key, self._params_values = key, controller_params(self.spec, theta, payload)
+        values = dict(self._params_values)
         if arrived or force:
             self._arrived_pending = False
             out.final = True

@@ -48,10 +48,12 @@ from bench.devices.vehicle.flight_sample import FlightSample
 from bench.model.dynamic_estimation import (
     BalanceFit,
     BalanceSamples,
+    MassAtSamples,
     balance_residuals,
     down_row,
     estimate_from_balance,
     fit_balance,
+    mass_at_samples,
     payload_of,
 )
 from bench.model.estimation import Estimate
@@ -108,23 +110,25 @@ class _Row(NamedTuple):
 
 
 class _LowPass2:
-    """Two equal first-order stages over a vector; :attr:`rate` is the output's exact derivative."""
+    """Two equal first-order stages over a vector; :meth:`rate` is the output's exact derivative.
 
-    def __init__(self, tau_s: float, x: np.ndarray) -> None:
+    Plain floats (50 samples a second of eight signals: numpy's per-call cost is most of the work).
+    """
+
+    def __init__(self, tau_s: float, x: list[float]) -> None:
         self.tau_s = tau_s
-        self.y1 = x.copy()
-        self.y2 = x.copy()
+        self.y1 = list(x)
+        self.y2 = list(x)
 
-    def update(self, x: np.ndarray, dt_s: float) -> np.ndarray:
+    def update(self, x: list[float], dt_s: float) -> list[float]:
         k = 1.0 - math.exp(-dt_s / self.tau_s)
-        self.y1 += (x - self.y1) * k
-        self.y2 += (self.y1 - self.y2) * k
+        y1 = self.y1 = [a + (b - a) * k for a, b in zip(self.y1, x, strict=True)]
+        self.y2 = [a + (b - a) * k for a, b in zip(self.y2, y1, strict=True)]
         return self.y2
 
-    @property
-    def rate(self) -> np.ndarray:
-        out: np.ndarray = (self.y1 - self.y2) / self.tau_s
-        return out
+    def rate(self) -> list[float]:
+        tau = self.tau_s
+        return [(a - b) / tau for a, b in zip(self.y1, self.y2, strict=True)]
 
 
 def _finite(sample: FlightSample) -> bool:
@@ -154,7 +158,14 @@ class DynamicEstimator:
         self._arms: ArmsSample | None = None
         # filter state: None until the first good sample after a restart
         self._filter: _LowPass2 | None = None
-        self._motor_n: np.ndarray | None = None
+        self._motor_n: list[float] | None = None
+        self._rotors_key: tuple[float, ...] | None = None
+        self._rotors: tuple[tuple[float, ...], tuple[float, ...]] = ((), ())
+        # eq (13) at one row's arms with the prior (the innovations'), kept while both stay the same
+        self._masses_key: tuple[tuple[float, ...], Payload | None] | None = None
+        self._masses: MassAtSamples | None = None
+        # the residual scales of the current fit (the innovations' yardstick)
+        self._fit_std: tuple[float, float] = (0.0, 0.0)
         self._last_t: float | None = None
         self._clean_since_s = -math.inf
         # the latest solution: J and c of the next fixed-point step, and the innovations' scale
@@ -184,7 +195,7 @@ class DynamicEstimator:
         t = sample.time_s
         if self._last_t is not None and not 0.0 < t - self._last_t <= self.gates.max_gap_s:
             self._restart_filters()
-        row = self._filtered(sample, np.asarray(self._arms.theta_meas_rad, dtype=float))
+        row = self._filtered(sample, tuple(float(v) for v in self._arms.theta_meas_rad))
         if t - self._clean_since_s < self.gates.settle_s:
             self.last_rejection = "filters settling"
             return False
@@ -224,39 +235,52 @@ class DynamicEstimator:
         self._last_t = None
         self._outliers.clear()
 
-    def _filtered(self, s: FlightSample, theta: np.ndarray) -> _Row:
+    def _rotors_xy(self, theta: tuple[float, ...]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Eq (1) at ``theta``: the rotors' x and y (m), kept while the arms stay where they are."""
+        if self._rotors_key != theta:
+            r = rotor_positions_body_m(np.asarray(theta), self.spec.body.width_m, self.spec.arm.length_m)
+            self._rotors_key, self._rotors = theta, (tuple(r[:, 0].tolist()), tuple(r[:, 1].tolist()))
+        return self._rotors
+
+    def _filtered(self, s: FlightSample, theta: tuple[float, ...]) -> _Row:
         t = s.time_s
-        f_cmd = np.asarray(s.rotor_thrust_n, dtype=float)
+        f_cmd = [float(v) for v in s.rotor_thrust_n]
         dt = 0.0 if self._last_t is None else t - self._last_t
         if self._motor_n is None:
-            self._motor_n = f_cmd.copy()
+            self._motor_n = f_cmd
         else:
             lag_s = self.spec.rotor.time_constant_s
-            self._motor_n += (f_cmd - self._motor_n) * (1.0 - math.exp(-dt / lag_s) if lag_s > 0 else 1.0)
-        f = self._motor_n
-        r = rotor_positions_body_m(theta, self.spec.body.width_m, self.spec.arm.length_m)  # eq (1)
+            k = 1.0 - math.exp(-dt / lag_s) if lag_s > 0 else 1.0
+            self._motor_n = [m + (c - m) * k for m, c in zip(self._motor_n, f_cmd, strict=True)]
+        f0, f1, f2, f3 = self._motor_n
+        (x0, x1, x2, x3), (y0, y1, y2, y3) = self._rotors_xy(theta)  # eq (1)
         n = down_row(s.roll_rad, s.pitch_rad)
-        total = float(f.sum())
-        x = np.array([total * n[2], total, f @ r[:, 0], f @ r[:, 1], s.vel_ned_m_s[2], *s.rates_body_rad_s])
+        n0, n1, n2 = float(n[0]), float(n[1]), float(n[2])
+        total = ((f0 + f1) + f2) + f3
+        # the sums in the order numpy's f @ r takes them (pairwise), so the numbers stay the same
+        mx = (f0 * x0 + f2 * x2) + (f1 * x1 + f3 * x3)
+        my = (f0 * y0 + f2 * y2) + (f1 * y1 + f3 * y3)
+        w = s.rates_body_rad_s
+        x = [total * n2, total, mx, my, float(s.vel_ned_m_s[2]), float(w[0]), float(w[1]), float(w[2])]
         if self._filter is None:
             self._filter = _LowPass2(1.0 / (2.0 * math.pi * self.gates.cutoff_hz), x)
             self._clean_since_s = t
             y = self._filter.y2
         else:
             y = self._filter.update(x, dt)
-        rate = self._filter.rate
+        rate = self._filter.rate()
         self._last_t = t
         return _Row(
             time_s=t,
-            thrust_n=float(y[1]),
-            vertical_thrust_n=float(y[0]),
-            moment_n_m=(float(y[2]), float(y[3])),
-            acc_down_m_s2=float(rate[4]),
-            vel_down_m_s=float(y[4]),
-            down_row=(float(n[0]), float(n[1]), float(n[2])),
-            rates=(float(y[5]), float(y[6]), float(y[7])),
-            ang_acc=(float(rate[5]), float(rate[6]), float(rate[7])),
-            theta_rad=tuple(float(v) for v in theta),
+            thrust_n=y[1],
+            vertical_thrust_n=y[0],
+            moment_n_m=(y[2], y[3]),
+            acc_down_m_s2=rate[4],
+            vel_down_m_s=y[4],
+            down_row=(n0, n1, n2),
+            rates=(y[5], y[6], y[7]),
+            ang_acc=(rate[5], rate[6], rate[7]),
+            theta_rad=theta,
         )
 
     # --- the balance -----------------------------------------------------------------------------
@@ -276,7 +300,18 @@ class DynamicEstimator:
     def _solve(self) -> BalanceFit:
         fit = fit_balance(self.spec, self._samples(self._window), self._prior, self.gates.drag_n_s_m)
         self._fit = fit
+        self._fit_std = (
+            float(np.std(fit.force_residual_n)),
+            float(np.linalg.norm(np.std(fit.moment_residual_n_m, axis=0))),
+        )
         return fit
+
+    def _row_masses(self, row: _Row) -> MassAtSamples:
+        """Eq (13) at ``row``'s arms with the prior: computed again only when either changed."""
+        key = (row.theta_rad, self._prior)
+        if self._masses is None or self._masses_key != key:
+            self._masses_key, self._masses = key, mass_at_samples(self.spec, np.array([row.theta_rad]), self._prior)
+        return self._masses
 
     def _check_step(self, row: _Row) -> None:
         """A run of innovations far beyond the residual noise: a grab or a drop; restart."""
@@ -287,11 +322,17 @@ class DynamicEstimator:
                 self._solve()
             return
         e_force_n, e_moment_n_m = balance_residuals(
-            self.spec, self._samples([row]), self._prior, fit.mass_kg, fit.first_moment_kg_m, g.drag_n_s_m
+            self.spec,
+            self._samples([row]),
+            self._prior,
+            fit.mass_kg,
+            fit.first_moment_kg_m,
+            g.drag_n_s_m,
+            masses=self._row_masses(row),
         )
         e_force, e_moment = abs(float(e_force_n[0])), float(np.linalg.norm(e_moment_n_m[0]))
-        big_force = e_force > max(g.step_sigmas * float(np.std(fit.force_residual_n)), g.step_force_n)
-        m_std = float(np.linalg.norm(np.std(fit.moment_residual_n_m, axis=0)))
+        f_std, m_std = self._fit_std
+        big_force = e_force > max(g.step_sigmas * f_std, g.step_force_n)
         big_moment = e_moment > max(g.step_sigmas * m_std, g.step_moment_n_m)
         if big_force or big_moment:
             self._outliers.append(row.time_s)

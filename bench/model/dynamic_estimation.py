@@ -56,7 +56,7 @@ import numpy.typing as npt
 
 from bench.model.estimation import MIN_PAYLOAD_KG, Estimate, estimate_from_mass_and_moment
 from bench.model.geometry import FloatArray
-from bench.model.mass import drone_only, mass_properties
+from bench.model.mass import MassProperties, drone_only, mass_properties
 from bench.model.vehicle import Payload, VehicleSpec
 
 
@@ -101,8 +101,15 @@ def rigid_body_torque_n_m(inertia_kg_m2: npt.ArrayLike, rates: npt.ArrayLike, an
     j = np.asarray(inertia_kg_m2, dtype=float)
     w = np.asarray(rates, dtype=float)
     jw = np.einsum("...ij,...j->...i", j, w)
-    out: FloatArray = np.einsum("...ij,...j->...i", j, np.asarray(ang_acc, dtype=float)) + np.cross(w, jw)
+    out: FloatArray = np.einsum("...ij,...j->...i", j, np.asarray(ang_acc, dtype=float)) + _cross(w, jw)
     return out
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """a x b over the last axis: numpy.cross's own products and differences, without its axis handling."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def down_row(roll_rad: float, pitch_rad: float) -> FloatArray:
@@ -115,7 +122,7 @@ def cog_specific_force_m_s2(gravity_m_s2: float, samples: BalanceSamples, cog_bo
     """s = g - a_cog,z: the body centre's vertical acceleration carried to the CoG c (body, m)."""
     c = np.broadcast_to(np.asarray(cog_body_m, dtype=float), samples.rates_body_rad_s.shape)
     a, w = samples.ang_acc_body_rad_s2, samples.rates_body_rad_s
-    rel = np.cross(a, c) + np.cross(w, np.cross(w, c))  # a_cog - a_o in the body
+    rel = _cross(a, c) + _cross(w, _cross(w, c))  # a_cog - a_o in the body
     out: FloatArray = gravity_m_s2 - samples.acc_down_m_s2 - np.einsum("ij,ij->i", samples.down_row, rel)
     return out
 
@@ -128,10 +135,23 @@ class _Rows(NamedTuple):
     thrust_n: FloatArray
 
 
-def _rows(spec: VehicleSpec, samples: BalanceSamples, prior: Payload | None, drag_n_s_m: float) -> _Rows:
-    theta = samples.theta_rad
-    mp = mass_properties(spec, theta, prior)  # eq (13) at each sample's arms
-    drone = drone_only(spec, theta)
+#: eq (13) at the samples' arms: (vehicle + prior payload, drone alone), when the caller has them
+MassAtSamples = tuple[MassProperties, MassProperties]
+
+
+def mass_at_samples(spec: VehicleSpec, theta_rad: npt.ArrayLike, prior: Payload | None) -> MassAtSamples:
+    """Eq (13) at each sample's arms with the ``prior`` payload, and the drone alone (what the rows use)."""
+    return mass_properties(spec, theta_rad, prior), drone_only(spec, theta_rad)
+
+
+def _rows(
+    spec: VehicleSpec,
+    samples: BalanceSamples,
+    prior: Payload | None,
+    drag_n_s_m: float,
+    masses: MassAtSamples | None = None,
+) -> _Rows:
+    mp, drone = masses if masses is not None else mass_at_samples(spec, samples.theta_rad, prior)
     s = cog_specific_force_m_s2(spec.gravity_m_s2, samples, mp.cog_body_m)
     y = samples.vertical_thrust_n - drag_n_s_m * samples.vel_down_m_s
     tau = rigid_body_torque_n_m(mp.inertia_body_kg_m2, samples.rates_body_rad_s, samples.ang_acc_body_rad_s2)
@@ -169,9 +189,13 @@ def balance_residuals(
     mass_kg: float,
     first_moment_kg_m: npt.ArrayLike,
     drag_n_s_m: float = 0.0,
+    masses: MassAtSamples | None = None,
 ) -> tuple[FloatArray, FloatArray]:
-    """Residuals (N; N m, (n, 2)) of the samples' balance rows at a given solution (m, S)."""
-    r = _rows(spec, samples, prior, drag_n_s_m)
+    """Residuals (N; N m, (n, 2)) of the samples' balance rows at a given solution (m, S).
+
+    ``masses``: :func:`mass_at_samples` of these samples and ``prior``, if the caller kept it.
+    """
+    r = _rows(spec, samples, prior, drag_n_s_m, masses)
     u = r.thrust_n / mass_kg
     moment: FloatArray = r.b0 - r.own / mass_kg - u[:, None] * np.asarray(first_moment_kg_m, dtype=float)
     force: FloatArray = r.y - mass_kg * r.s
