@@ -48,8 +48,6 @@ from bench.devices.vehicle.flight_sample import FlightSample
 from bench.model.dynamic_estimation import (
     BalanceFit,
     BalanceSamples,
-    MassAtSamples,
-    balance_residuals,
     down_row,
     estimate_from_balance,
     fit_balance,
@@ -109,6 +107,15 @@ class _Row(NamedTuple):
     theta_rad: tuple[float, ...]
 
 
+class _RowMasses(NamedTuple):
+    """Eq (13) at one row's arms with the prior payload, as floats."""
+
+    cog_body_m: tuple[float, float, float]
+    inertia_kg_m2: tuple[tuple[float, ...], ...]
+    #: m c_d(theta) x and y of the drone alone, times the whole vehicle's mass, kg m
+    own_moment_kg_m: tuple[float, float]
+
+
 class _LowPass2:
     """Two equal first-order stages over a vector; :meth:`rate` is the output's exact derivative.
 
@@ -163,7 +170,7 @@ class DynamicEstimator:
         self._rotors: tuple[tuple[float, ...], tuple[float, ...]] = ((), ())
         # eq (13) at one row's arms with the prior (the innovations'), kept while both stay the same
         self._masses_key: tuple[tuple[float, ...], Payload | None] | None = None
-        self._masses: MassAtSamples | None = None
+        self._masses: _RowMasses | None = None
         # the residual scales of the current fit (the innovations' yardstick)
         self._fit_std: tuple[float, float] = (0.0, 0.0)
         self._last_t: float | None = None
@@ -306,12 +313,49 @@ class DynamicEstimator:
         )
         return fit
 
-    def _row_masses(self, row: _Row) -> MassAtSamples:
+    def _row_masses(self, row: _Row) -> _RowMasses:
         """Eq (13) at ``row``'s arms with the prior: computed again only when either changed."""
         key = (row.theta_rad, self._prior)
         if self._masses is None or self._masses_key != key:
-            self._masses_key, self._masses = key, mass_at_samples(self.spec, np.array([row.theta_rad]), self._prior)
+            mp, drone = mass_at_samples(self.spec, np.array([row.theta_rad]), self._prior)
+            c = mp.cog_body_m[0].tolist()
+            j = mp.inertia_body_kg_m2[0].tolist()
+            own = float(self.spec.total_mass_kg)
+            d = drone.cog_body_m[0].tolist()
+            self._masses_key = key
+            self._masses = _RowMasses((c[0], c[1], c[2]), tuple(tuple(r) for r in j), (own * d[0], own * d[1]))
         return self._masses
+
+    def _innovation(self, row: _Row, fit: BalanceFit) -> tuple[float, float]:
+        """|force residual| (N) and |moment residual| (N m) of one new row at the window's solution.
+
+        The rows of :func:`~bench.model.dynamic_estimation.balance_residuals` for one sample, written
+        out in floats (50 times a second): only compared with the step thresholds.
+        """
+        ms = self._row_masses(row)
+        cx, cy, cz = ms.cog_body_m
+        (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = ms.inertia_kg_m2
+        wx, wy, wz = row.rates
+        ax, ay, az = row.ang_acc
+        # a_cog - a_o in the body: alpha x c + w x (w x c)
+        vx, vy, vz = wy * cz - wz * cy, wz * cx - wx * cz, wx * cy - wy * cx
+        rx = ay * cz - az * cy + wy * vz - wz * vy
+        ry = az * cx - ax * cz + wz * vx - wx * vz
+        rz = ax * cy - ay * cx + wx * vy - wy * vx
+        n0, n1, n2 = row.down_row
+        s = self.spec.gravity_m_s2 - row.acc_down_m_s2 - (n0 * rx + n1 * ry + n2 * rz)
+        y = row.vertical_thrust_n - self.gates.drag_n_s_m * row.vel_down_m_s
+        # tau = J alpha + w x J w
+        hx, hy, hz = j00 * wx + j01 * wy + j02 * wz, j10 * wx + j11 * wy + j12 * wz, j20 * wx + j21 * wy + j22 * wz
+        tx = j00 * ax + j01 * ay + j02 * az + wy * hz - wz * hy
+        ty = j10 * ax + j11 * ay + j12 * az + wz * hx - wx * hz
+        m = fit.mass_kg
+        sx, sy = float(fit.first_moment_kg_m[0]), float(fit.first_moment_kg_m[1])
+        u = row.thrust_n / m
+        ox, oy = ms.own_moment_kg_m
+        bx = row.moment_n_m[0] - ty - ox * row.thrust_n / m - u * sx
+        by = row.moment_n_m[1] + tx - oy * row.thrust_n / m - u * sy
+        return abs(y - m * s), math.hypot(bx, by)
 
     def _check_step(self, row: _Row) -> None:
         """A run of innovations far beyond the residual noise: a grab or a drop; restart."""
@@ -321,16 +365,7 @@ class DynamicEstimator:
             if len(self._window) >= g.min_samples:
                 self._solve()
             return
-        e_force_n, e_moment_n_m = balance_residuals(
-            self.spec,
-            self._samples([row]),
-            self._prior,
-            fit.mass_kg,
-            fit.first_moment_kg_m,
-            g.drag_n_s_m,
-            masses=self._row_masses(row),
-        )
-        e_force, e_moment = abs(float(e_force_n[0])), float(np.linalg.norm(e_moment_n_m[0]))
+        e_force, e_moment = self._innovation(row, fit)
         f_std, m_std = self._fit_std
         big_force = e_force > max(g.step_sigmas * f_std, g.step_force_n)
         big_moment = e_moment > max(g.step_sigmas * m_std, g.step_moment_n_m)

@@ -135,23 +135,15 @@ class _Rows(NamedTuple):
     thrust_n: FloatArray
 
 
-#: eq (13) at the samples' arms: (vehicle + prior payload, drone alone), when the caller has them
-MassAtSamples = tuple[MassProperties, MassProperties]
-
-
-def mass_at_samples(spec: VehicleSpec, theta_rad: npt.ArrayLike, prior: Payload | None) -> MassAtSamples:
+def mass_at_samples(
+    spec: VehicleSpec, theta_rad: npt.ArrayLike, prior: Payload | None
+) -> tuple[MassProperties, MassProperties]:
     """Eq (13) at each sample's arms with the ``prior`` payload, and the drone alone (what the rows use)."""
     return mass_properties(spec, theta_rad, prior), drone_only(spec, theta_rad)
 
 
-def _rows(
-    spec: VehicleSpec,
-    samples: BalanceSamples,
-    prior: Payload | None,
-    drag_n_s_m: float,
-    masses: MassAtSamples | None = None,
-) -> _Rows:
-    mp, drone = masses if masses is not None else mass_at_samples(spec, samples.theta_rad, prior)
+def _rows(spec: VehicleSpec, samples: BalanceSamples, prior: Payload | None, drag_n_s_m: float) -> _Rows:
+    mp, drone = mass_at_samples(spec, samples.theta_rad, prior)
     s = cog_specific_force_m_s2(spec.gravity_m_s2, samples, mp.cog_body_m)
     y = samples.vertical_thrust_n - drag_n_s_m * samples.vel_down_m_s
     tau = rigid_body_torque_n_m(mp.inertia_body_kg_m2, samples.rates_body_rad_s, samples.ang_acc_body_rad_s2)
@@ -189,13 +181,9 @@ def balance_residuals(
     mass_kg: float,
     first_moment_kg_m: npt.ArrayLike,
     drag_n_s_m: float = 0.0,
-    masses: MassAtSamples | None = None,
 ) -> tuple[FloatArray, FloatArray]:
-    """Residuals (N; N m, (n, 2)) of the samples' balance rows at a given solution (m, S).
-
-    ``masses``: :func:`mass_at_samples` of these samples and ``prior``, if the caller kept it.
-    """
-    r = _rows(spec, samples, prior, drag_n_s_m, masses)
+    """Residuals (N; N m, (n, 2)) of the samples' balance rows at a given solution (m, S)."""
+    r = _rows(spec, samples, prior, drag_n_s_m)
     u = r.thrust_n / mass_kg
     moment: FloatArray = r.b0 - r.own / mass_kg - u[:, None] * np.asarray(first_moment_kg_m, dtype=float)
     force: FloatArray = r.y - mass_kg * r.s
