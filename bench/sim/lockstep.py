@@ -7,8 +7,9 @@
         result = run_lockstep(veh, 30.0, recorder=rec, record_every=10, script=my_trial)
     print(result.real_time_factor)
 
-``script(t_s, vehicle)`` is called before every tick (it may command the vehicle). With a
-recorder, every ``record_every`` ticks a :class:`SnapshotRecorder` writes ``/vehicle/state``,
+``script(t_s, vehicle)`` is called before every tick, or every ``script_every`` ticks (it may
+command the vehicle). With a recorder, every ``record_every`` ticks a :class:`SnapshotRecorder`
+writes ``/vehicle/state``,
 ``/sim/truth_state``, ``/vehicle/rotors``, ``/arms/state``, ``/sim/truth``, ``/vehicle/controller``
 and ``/vehicle/setpoint``, plus ``/vehicle/mode`` when the mode, arming or landed state change.
 Log times are ``start_time_ns`` (default: the wall clock at the start) plus the simulated time.
@@ -221,6 +222,7 @@ def run_lockstep(
     recorder: Recorder | None = None,
     record_every: int = 1,
     script: Script | None = None,
+    script_every: int = 1,
     start_time_ns: int | None = None,
     stop_on_crash: bool = True,
 ) -> LockstepResult:
@@ -229,6 +231,8 @@ def run_lockstep(
     :param recorder: where to write the snapshots (None: no recording)
     :param record_every: record every this many 1 ms ticks (10 -> 100 Hz per topic)
     :param script: called as ``script(t_s, vehicle)`` before every tick
+    :param script_every: ... or before every this many ticks (a 50 Hz companion: 20), the vehicle
+        stepped that many at a time in between
     :param start_time_ns: log time of simulated t = 0 (default: now)
     :param stop_on_crash: return as soon as the vehicle crashes
     """
@@ -237,17 +241,25 @@ def run_lockstep(
     if int(record_every) != record_every or record_every < 1:
         raise ValueError(f"record_every must be a positive integer, got {record_every}")
     record_every = int(record_every)
+    if int(script_every) != script_every or script_every < 1:
+        raise ValueError(f"script_every must be a positive integer, got {script_every}")
+    script_every = int(script_every)
     ticks = round(duration_s / vehicle.dt_s)
     t0_ns = time.time_ns() if start_time_ns is None else int(start_time_ns)
     writer = SnapshotRecorder(recorder) if recorder is not None else None
     sim_t0_ns = round(vehicle.time_s * 1e9)
     # step in chunks between the points where something outside the vehicle happens
-    chunk = 1 if script is not None else (record_every if writer is not None else max(ticks, 1))
+    if script is not None and writer is not None:
+        chunk = math.gcd(script_every, record_every)
+    elif script is not None:
+        chunk = script_every
+    else:
+        chunk = record_every if writer is not None else max(ticks, 1)
     wall0 = time.perf_counter()
     done = 0
     while done < ticks:
         n = min(chunk, ticks - done)
-        if script is not None:
+        if script is not None and done % script_every == 0:
             script(vehicle.time_s, vehicle)
         if writer is not None and done % record_every == 0:
             snap = vehicle.state
