@@ -325,3 +325,30 @@ def test_the_arms_wait_for_a_calm_vehicle():
     assert c.last_good is not None
     moves, _ = _drive(c, world, 2.0, t0=6.0)  # level again: the move comes
     assert moves
+
+
+def test_an_estimate_within_its_noise_at_the_optimum_is_not_solved_again(monkeypatch):
+    import bench.companion.decision as decision
+    from bench.model.morphology import optimal_morphology
+    from bench.model.vehicle import Payload
+
+    solves = []
+
+    def counted(*args, **kwargs):
+        solves.append(args[1])
+        return optimal_morphology(*args, **kwargs)
+
+    monkeypatch.setattr(decision, "optimal_morphology", counted)
+    c = Companion(SPEC)
+    moves, theta = _drive(c, _payload_world(1.0, (0.0, 0.15)), 30.0, noise_n=0.3, seed=1)
+    held = [d for d in c.decisions if not d.move]
+    assert 1 <= len(moves) <= 2 and len(held) >= 40  # an estimate every 0.5 s, nearly all held
+    assert len(solves) <= len(moves) + 2  # the first estimate, the moves (and a hold before arriving)
+    assert any("not re-solved" in d.reason for d in held)
+    # the arms are at the solver's own (cold) answer for the estimate they last moved on, and that
+    # estimate's noise (0.3 N per rotor) keeps them within a few degrees of the true payload's optimum
+    assert c.basis is not None
+    basis = optimal_morphology(SPEC, c.payload_of(c.basis) or Payload.none()).theta_rad
+    assert np.degrees(np.abs(theta - basis)).max() < 0.5
+    truth = optimal_morphology(SPEC, Payload(1.0, (0.0, 0.15))).theta_rad
+    assert np.degrees(np.abs(theta - truth)).max() < 3.0

@@ -284,3 +284,34 @@ def test_gates_on_synthetic_samples():
     assert e.valid
     est.reset()
     assert est.samples == 0 and est.estimate(1.0) is None
+
+
+def test_the_innovation_in_floats_is_the_models_balance_residual():
+    """The per-sample step check's residuals, written out in floats, against eq (11)+/(12)+ of the model."""
+    from bench.model.dynamic_estimation import balance_residuals
+
+    spec = load_vehicle()
+    est = DynamicEstimator(spec)
+    veh = SimVehicle(payload=Payload(1.0, (0.05, 0.12)), seed=3)
+    veh.arm()
+    veh.takeoff(2.0)
+    theta = np.radians([70.0, 30.0, 20.0, 80.0])
+    veh.command_arms(theta)
+    ct = tuple(float(veh.params[f"CA_ROTOR{n}_CT"]) for n in range(4))
+    checked = 0
+    for k in range(600):  # 12 s at 50 Hz: the climb, the arms moving, the hover
+        veh.step(20)
+        s = veh.state
+        est.on_arms(ArmsSample(s.time_s, tuple(s.theta_meas_rad), False))
+        if est.on_flight(flight_sample(s, ct)) and est._fit is not None and k % 10 == 0:
+            if k % 50 == 0:
+                est.estimate(s.time_s)  # a new prior payload for J and c
+            row, fit = est._window[-1], est._fit
+            force, moment = balance_residuals(
+                spec, est._samples([row]), est._prior, fit.mass_kg, fit.first_moment_kg_m, est.gates.drag_n_s_m
+            )
+            e_force, e_moment = est._innovation(row, fit)
+            assert e_force == pytest.approx(abs(float(force[0])), rel=1e-9, abs=1e-12)
+            assert e_moment == pytest.approx(float(np.linalg.norm(moment[0])), rel=1e-9, abs=1e-12)
+            checked += 1
+    assert checked >= 20 and est._prior is not None
