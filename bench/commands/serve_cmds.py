@@ -39,6 +39,13 @@ def serve(
             help="replay: the stand sweep to replay (default: recordings/stand_sweep.mcap in the project folder)"
         ),
     ] = None,
+    live_jobs: Annotated[
+        int,
+        typer.Option(
+            "--live-jobs",
+            help='trial jobs streamed to Rerun at once ("live": true; each a Rerun server on 127.0.0.1); 0: none',
+        ),
+    ] = 1,
     new_history: Annotated[
         bool,
         typer.Option(
@@ -64,6 +71,7 @@ def serve(
     from bench.service.lock import data_lock
 
     check_int("--port", port, ge=1, le=65535)
+    check_int("--live-jobs", live_jobs, ge=0, le=16)
     if backend not in BACKENDS:
         raise UserError(f"--backend must be one of {', '.join(BACKENDS)}, got {backend!r}", field="backend")
     hw_only = {"--stand": stand, "--vehicle": vehicle, "--arms": arms}
@@ -95,6 +103,7 @@ def serve(
         vehicle_url=vehicle,
         arms_url=arms,
         replay_recording=recording,
+        live_jobs=live_jobs,
     )
     try:
         data.mkdir(parents=True, exist_ok=True)

@@ -171,8 +171,9 @@ class LiveView:
         self.batches = 0
         #: how far behind the recording the view has been at most, once a batch was sent (s, wall clock)
         self.behind_s = 0.0
-        #: the web page's URL once open (mode web)
+        #: the web page's URL once open (mode web), and the data's (the gRPC server the page reads)
         self.url: str | None = None
+        self.grpc_url: str | None = None
 
     # --- the viewer -------------------------------------------------------------------------
     def open(self) -> str | None:
@@ -190,7 +191,7 @@ class LiveView:
             grpc_url = f"rerun+http://127.0.0.1:{port}/proxy"
             self._stream.set_sinks(rr.GrpcSink(grpc_url), *files, default_blueprint=blueprint)
         elif self.mode == "web":
-            grpc_url = self._serve_web()
+            grpc_url = self.grpc_url = self._serve_web()
             self._stream.set_sinks(rr.GrpcSink(grpc_url), *files, default_blueprint=blueprint)
             self.url = f"http://127.0.0.1:{self.web_port}/?url={urllib.parse.quote(grpc_url, safe='')}"
         else:
@@ -200,7 +201,8 @@ class LiveView:
     def _serve_web(self) -> str:
         """Rerun's own server (``rerun --serve-web``: the data's gRPC server and the page) as a process
         of ours, both bound to 127.0.0.1 (the SDK's ``serve_web_viewer`` listens on every interface);
-        the data's URL."""
+        the data's URL. The server gets SIGTERM when the thread that opened the view ends (Linux): the
+        command's main thread, or a service job's own thread."""
         with socket.socket() as probe:
             try:
                 probe.bind(("127.0.0.1", self.web_port))

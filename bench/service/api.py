@@ -33,6 +33,7 @@ from bench.service.jobs import JobManager
 from bench.service.limits import Limits, bound_the_pool
 from bench.service.live import LiveHub
 from bench.service.problems import add_problem_handlers
+from bench.service.rerun_live import LiveViews
 from bench.service.routers import calibrations, devices, jobs, live, page, params, recordings, trials
 
 #: how long the shutdown waits for stopped jobs to land and close their recordings, s
@@ -106,6 +107,7 @@ def create_app(config: ServiceConfig) -> FastAPI:
     app.state.jobs = JobManager(store, hub)
     app.state.estop = Estop(bench_devices, app.state.jobs)
     app.state.limits = Limits()
+    app.state.live_views = LiveViews(config)
     app.state.history_notes = opened.notes
     add_problem_handlers(app)
     for router in ROUTERS:

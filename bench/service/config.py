@@ -27,6 +27,8 @@ class ServiceConfig:
     arms_url: str | None = None
     #: the ``replay`` backend's stand recording
     replay_recording: Path | None = None
+    #: trial jobs streamed to Rerun at once (``"live": true``, :mod:`bench.service.rerun_live`); 0: none
+    live_jobs: int = 1
 
     @property
     def loopback(self) -> bool:

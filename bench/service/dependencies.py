@@ -1,7 +1,7 @@
 """What a route gets from the service, as FastAPI dependencies: its shared state and the things a path names.
 
 :func:`~bench.service.api.create_app` puts the service's state on ``app.state`` (``config``,
-``store``, ``jobs``, ``hub``, ``devices``, ``estop``); ``get_*`` read it back for a request or a
+``store``, ``jobs``, ``hub``, ``devices``, ``estop``, ``live_views``); ``get_*`` read it back for a request or a
 WebSocket, so a route declares what it uses (``jobs: JobsDep``) and a test app can hold a state of
 its own. They are async: reading ``app.state`` never needs one of the shared pool's threads, so an
 async route (the e-stop, the device status) that uses them never waits for one.
@@ -27,6 +27,7 @@ from bench.service.jobs import JobManager
 from bench.service.live import LiveHub
 from bench.service.models import RECORDING_NAME
 from bench.service.problems import HTTPProblem
+from bench.service.rerun_live import LiveViews
 from bench.service.store import JobStore
 from bench.telemetry.listing import recording_in
 
@@ -61,12 +62,18 @@ async def get_estop(conn: HTTPConnection) -> Estop:
     return estop
 
 
+async def get_live_views(conn: HTTPConnection) -> LiveViews:
+    views: LiveViews = conn.app.state.live_views
+    return views
+
+
 ConfigDep = Annotated[ServiceConfig, Depends(get_config)]
 StoreDep = Annotated[JobStore, Depends(get_store)]
 JobsDep = Annotated[JobManager, Depends(get_jobs)]
 HubDep = Annotated[LiveHub, Depends(get_hub)]
 DevicesDep = Annotated[Devices, Depends(get_devices)]
 EstopDep = Annotated[Estop, Depends(get_estop)]
+LiveViewsDep = Annotated[LiveViews, Depends(get_live_views)]
 
 #: a job's id in a path
 JobId = Annotated[int, PathParam(ge=1, le=2**62)]

@@ -10,11 +10,12 @@ registered (a trial's :class:`~bench.trials.trial.TrialControl`, the stand's e-s
 Every state change is written to the history (:mod:`.store`) before it is acted on: a job is
 created ``queued`` before its thread starts, marked ``running`` before its work begins (a job whose
 start cannot be written does not run), progress at most every :data:`PROGRESS_WRITE_S` (a progress
-write that fails is skipped, the work goes on). When the final write fails (a full disk), the job
-keeps its device - nothing new may start on a device whose history is wrong - and shows
-``failed`` with why (:meth:`JobManager.get`, :meth:`JobManager.history`) while its thread retries the
-write every :data:`RETRY_WRITE_S`; once written, the device is free. The live stream gets every
-progress line.
+write that fails is skipped, the work goes on). What a job holds beside its device (a live view's
+slot, :mod:`.rerun_live`) is given back by its ``on_end``, however it ended, started or not. When
+the final write fails (a full disk), the job keeps its device - nothing new may start on a device
+whose history is wrong - and shows ``failed`` with why (:meth:`JobManager.get`,
+:meth:`JobManager.history`) while its thread retries the write every :data:`RETRY_WRITE_S`; once
+written, the device is free. The live stream gets every progress line.
 """
 
 from __future__ import annotations
@@ -94,6 +95,10 @@ class JobContext:
     _lock: threading.Lock = field(default_factory=threading.Lock)
     progress_value: float = 0.0
     message: str = ""
+    #: the job's Rerun live view while it is open (:class:`~bench.service.models.LiveOut`'s fields)
+    live_view: dict[str, Any] | None = None
+    #: called once when the job has ended, before its end is written
+    on_end: Callable[[], None] | None = None
 
     def progress(self, fraction: float | None, message: str) -> None:
         """:meth:`report`, then :class:`JobStopped` if the job was asked to stop (for work that stops
@@ -117,7 +122,24 @@ class JobContext:
                 log.warning("job %s: progress not written: %s", self.job_id, exc)
 
     def live(self) -> dict[str, Any]:
-        return {"id": self.job_id, "progress": self.progress_value, "message": self.message}
+        out = {"id": self.job_id, "progress": self.progress_value, "message": self.message}
+        if self.live_view is not None:
+            out["live_url"] = self.live_view["url"]
+        return out
+
+    def show_live_view(self, shown: dict[str, Any] | None) -> None:
+        """The job's Rerun live view (None: closed), in the job as the API shows it and on the live stream."""
+        self.live_view = shown
+        self.hub.job(self.device, self.live())
+
+    def end(self) -> None:
+        """Run :attr:`on_end` (once; a failure is logged, never the job's)."""
+        on_end, self.on_end = self.on_end, None
+        if on_end is not None:
+            try:
+                on_end()
+            except Exception:
+                log.exception("job %s: what it held was not given back", self.job_id)
 
     def on_stop(self, hook: Callable[[str, bool], None]) -> None:
         """``hook(reason, estop)`` is called (from the requesting thread) when the job is stopped."""
@@ -163,13 +185,22 @@ class JobManager:
         self._held: dict[str, str] = {}
         self._closing = threading.Event()
 
-    def start(self, kind: str, device: str, request: dict[str, Any], work: Work) -> dict[str, Any]:
+    def start(
+        self,
+        kind: str,
+        device: str,
+        request: dict[str, Any],
+        work: Work,
+        *,
+        on_end: Callable[[], None] | None = None,
+    ) -> dict[str, Any]:
         """Create the job and start it; :class:`Busy` when ``device`` already runs one or a request holds it,
-        :class:`~bench.service.store.HistoryError` (and no job) when the history cannot take it."""
+        :class:`~bench.service.store.HistoryError` (and no job) when the history cannot take it. ``on_end``
+        is called when the job has ended (started or not: not when this raises)."""
         with self._lock:
             self._check_free(device)
             job = self.store.create(kind, device, request)
-            ctx = JobContext(job["id"], device, self.store, self.hub)
+            ctx = JobContext(job["id"], device, self.store, self.hub, on_end=on_end)
             thread = threading.Thread(target=self._run, args=(job, ctx, work), name=f"job-{job['id']}", daemon=True)
             self._running[device] = _Running(job, ctx, thread)
         thread.start()
@@ -192,6 +223,7 @@ class JobManager:
         try:
             self.store.update(job["id"], status="running", started_utc=now_utc())
         except HistoryError as exc:  # a job whose start is not in the history does not run
+            ctx.end()
             self._finish(ctx, {"status": "failed", "error": f"not started: {exc}", "finished_utc": now_utc()})
             return
         self.hub.job(ctx.device, ctx.live())
@@ -222,6 +254,7 @@ class JobManager:
             values["status"] = ctx.stop[0]  # the operator's stop is why it ended, whatever the work made of it
             values["error"] = ctx.stop[1]
         values.update(finished_utc=now_utc(), message=ctx.message)
+        ctx.end()
         self._finish(ctx, values)
 
     def _finish(self, ctx: JobContext, values: dict[str, Any]) -> None:
@@ -276,14 +309,17 @@ class JobManager:
         return self._overlaid(self.store.list(**query))
 
     def _overlaid(self, jobs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        """The jobs with what only the running ones know over them: an end not yet written, a live view."""
         with self._lock:
             unsaved = {r.job["id"]: r for r in self._running.values() if r.unsaved is not None}
-        return [
-            {**job, **_shown_end(unsaved[job["id"]].unsaved or {}, unsaved[job["id"]].unsaved_because)}
-            if job["id"] in unsaved
-            else job
-            for job in jobs
-        ]
+            views = {r.job["id"]: r.ctx.live_view for r in self._running.values() if r.ctx.live_view is not None}
+        out = []
+        for job in jobs:
+            if job["id"] in unsaved:
+                job = {**job, **_shown_end(unsaved[job["id"]].unsaved or {}, unsaved[job["id"]].unsaved_because)}
+            view = views.get(job["id"])
+            out.append({**job, "live_url": view["url"], "live": view} if view is not None else job)
+        return out
 
     def running(self) -> dict[str, int]:
         """Device -> the id of the job that holds it."""

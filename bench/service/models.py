@@ -113,10 +113,17 @@ class TrialRequest(Strict):
     flight: FlightIn | None = None
     grasp: GraspIn | None = None
     limits: LimitsIn | None = None
+    live: bool = Field(
+        False,
+        description="stream the flight to a Rerun web viewer while it flies (the entities and layout of "
+        "`bench replay`; the MCAP is still written): its URL is the job's live_url while it runs. Rerun's "
+        "servers listen on 127.0.0.1 only (beyond loopback: an SSH tunnel, see the job's live.reach); "
+        "at most `bench serve --live-jobs` at once (503 naming live beyond)",
+    )
 
     def spec_doc(self) -> dict[str, Any]:
-        """The spec's TOML document (what ``parse_trial_spec`` reads), without ``base``."""
-        return self.model_dump(exclude_none=True, exclude={"base"})
+        """The spec's TOML document (what ``parse_trial_spec`` reads), without ``base`` and ``live``."""
+        return self.model_dump(exclude_none=True, exclude={"base", "live"})
 
 
 class CalibrationRequest(Strict):
@@ -155,6 +162,17 @@ class Problem(BaseModel):
     field: str | None = None
 
 
+class LiveOut(BaseModel):
+    """A running job's Rerun live view (``"live": true``): Rerun's own web viewer and gRPC server, on 127.0.0.1."""
+
+    url: str = Field(description="the web viewer's page, reading the flight's stream (the same as live_url)")
+    grpc_url: str = Field(description="the stream itself, for a native viewer: rerun --connect GRPC_URL")
+    host: Literal["127.0.0.1"] = Field(description="where both servers listen: always loopback (no auth)")
+    web_port: int
+    grpc_port: int
+    reach: str = Field(description="how to reach it from this machine or another one (an SSH tunnel)")
+
+
 class JobOut(BaseModel):
     model_config = ConfigDict(
         json_schema_extra={
@@ -173,6 +191,15 @@ class JobOut(BaseModel):
                     "result": None,
                     "error": None,
                     "recording": "job-7-hover.mcap",
+                    "live_url": "http://127.0.0.1:40123/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A40125%2Fproxy",
+                    "live": {
+                        "url": "http://127.0.0.1:40123/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A40125%2Fproxy",
+                        "grpc_url": "rerun+http://127.0.0.1:40125/proxy",
+                        "host": "127.0.0.1",
+                        "web_port": 40123,
+                        "grpc_port": 40125,
+                        "reach": "Rerun's servers listen on 127.0.0.1 only (they have no authentication): ...",
+                    },
                 }
             ]
         }
@@ -191,6 +218,10 @@ class JobOut(BaseModel):
     result: dict[str, Any] | None
     error: str | None
     recording: str | None
+    live_url: str | None = Field(
+        None, description="a running live job's Rerun web viewer (on 127.0.0.1); null before it is up and once it ended"
+    )
+    live: LiveOut | None = None
 
 
 class RecordingOut(BaseModel):

@@ -42,6 +42,7 @@ P503: Responses = {
     503: {
         "model": Problem,
         "description": "busy: every slot of this heavy work is taken (try again after Retry-After seconds), "
+        "every live view the service allows is in use (field live), "
         "or the job history cannot be read or written (a full disk)",
         "headers": {"Retry-After": {"schema": {"type": "integer"}, "description": "seconds, when busy"}},
     }

@@ -22,6 +22,7 @@ from bench.service.devices import Devices, stand_sample
 from bench.service.history import unused
 from bench.service.jobs import JobContext, JobManager, Work, recording_name
 from bench.service.models import SPEC_NAME, CalibrationRequest, SweepRequest, TrialRequest
+from bench.service.rerun_live import JobLiveView, LiveViews, Reservation
 from bench.service.store import JobStore, check_storable, plain
 from bench.shipped import SWEEPS, TRIALS
 from bench.tomlspec import read_toml
@@ -70,11 +71,28 @@ def calibration_plot(config: ServiceConfig, job_id: int) -> Path | None:
 
 
 # --- starting each kind of job: the request checked in full, then the job -------------------
-def submit_trial(req: TrialRequest, devices: Devices, jobs: JobManager) -> dict[str, Any]:
-    """Start a hover or grasp trial as a job on the vehicle."""
+def submit_trial(
+    req: TrialRequest, devices: Devices, jobs: JobManager, views: LiveViews | None = None
+) -> dict[str, Any]:
+    """Start a hover or grasp trial as a job on the vehicle; with ``live``, a live view's slot is
+    taken first (after the device is seen free: a busy vehicle is the 409 it would be without)."""
     check_storable(req.model_dump(exclude_none=True))
-    spec, work = trial_work(req, devices, jobs.store)
-    return jobs.start(spec.kind, "vehicle", {"spec": spec.to_dict(), **req.model_dump(exclude_none=True)}, work)
+    reservation: Reservation | None = None
+    if req.live:
+        if views is None:
+            raise UserError("live: this service streams no job live", field="live")
+        jobs.check_free("vehicle")
+        reservation = views.reserve()
+    try:
+        spec, work = trial_work(req, devices, jobs.store, (views, reservation) if views and reservation else None)
+        request = {"spec": spec.to_dict(), **req.model_dump(exclude_none=True)}
+        return jobs.start(
+            spec.kind, "vehicle", request, work, on_end=reservation.release if reservation is not None else None
+        )
+    except BaseException:  # no job: the slot is free again at once
+        if reservation is not None:
+            reservation.release()
+        raise
 
 
 def submit_calibration(req: CalibrationRequest, devices: Devices, jobs: JobManager) -> dict[str, Any]:
@@ -106,7 +124,11 @@ def trial_spec(req: TrialRequest) -> TrialSpec:
     return parse_trial_spec(doc, kind=req.kind)
 
 
-def trial_work(req: TrialRequest, devices: Devices, store: JobStore) -> tuple[TrialSpec, Work]:
+def trial_work(
+    req: TrialRequest, devices: Devices, store: JobStore, live: tuple[LiveViews, Reservation] | None = None
+) -> tuple[TrialSpec, Work]:
+    """The trial's spec and work; with ``live``, the flight streamed to a Rerun viewer of the job's own
+    (:mod:`bench.service.rerun_live`), open from before the flight until it is over."""
     spec = trial_spec(req)
     connect, arms = devices.trial_links()
     expected_s = TRIAL_OVERHEAD_S + (
@@ -121,20 +143,32 @@ def trial_work(req: TrialRequest, devices: Devices, store: JobStore) -> tuple[Tr
         store.update(ctx.job_id, recording=record.name)  # written before the recording is begun
         sim_params = devices.sim_params if connect is None and devices.sim_params.is_file() else None
 
-        def live(sample: dict[str, Any]) -> None:
+        def to_hub(sample: dict[str, Any]) -> None:
             ctx.hub.update("vehicle", {"job": ctx.job_id, **sample})
             ctx.report(sample["t_s"] / expected_s, f"{sample['t_s']:.0f} s  {sample['phase']}")
 
-        summary = run_trial(
-            spec,
-            record,
-            connect=connect,
-            arms=arms,
-            progress=lambda line: ctx.report(None, line.strip()),
-            control=control,
-            live=live,
-            sim_params=sim_params,
-        )
+        view: JobLiveView | None = None
+        if live is not None:  # on this thread: the server ends with it at worst
+            view = JobLiveView(*live, ctx.job_id)
+            ctx.show_live_view(view.open())
+        try:
+            summary = run_trial(
+                spec,
+                record,
+                connect=connect,
+                arms=arms,
+                progress=lambda line: ctx.report(None, line.strip()),
+                control=control,
+                live=to_hub,
+                sim_params=sim_params,
+                on_recorder=view.view.attach if view is not None else None,
+            )
+        finally:
+            if view is not None:  # the flight is over, however it ended: closed before the job's end is written
+                ctx.show_live_view(None)
+                sent = view.close()
+        if view is not None:
+            summary["live"] = sent
         summary["recording"] = record.name  # the data folder's name, not this machine's path
         return ("aborted" if summary["aborted"] else "succeeded"), summary
 

@@ -8,7 +8,7 @@ from fastapi import APIRouter
 
 from bench.service import runners
 from bench.service.auth import Operator
-from bench.service.dependencies import DevicesDep, JobsDep
+from bench.service.dependencies import DevicesDep, JobsDep, LiveViewsDep
 from bench.service.models import JobOut, SweepRequest, TrialRequest
 from bench.service.problems import P401, P409, P422, P503
 
@@ -22,9 +22,10 @@ router = APIRouter(tags=["trials"])
     dependencies=[Operator],
     responses={**P401, **P409, **P422, **P503},
 )
-def start_trial(req: TrialRequest, devices: DevicesDep, jobs: JobsDep) -> dict[str, Any]:
-    """Start a hover or grasp trial (the trial spec as JSON) as a job on the vehicle."""
-    return runners.submit_trial(req, devices, jobs)
+def start_trial(req: TrialRequest, devices: DevicesDep, jobs: JobsDep, views: LiveViewsDep) -> dict[str, Any]:
+    """Start a hover or grasp trial (the trial spec as JSON) as a job on the vehicle; with ``"live": true``
+    streamed to a Rerun web viewer on 127.0.0.1 while it flies (the job's ``live_url`` once it is up)."""
+    return runners.submit_trial(req, devices, jobs, views)
 
 
 @router.post(
