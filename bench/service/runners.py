@@ -138,20 +138,21 @@ def trial_work(
     def work(ctx: JobContext) -> tuple[str, dict[str, Any]]:
         control = TrialControl()
         ctx.on_stop(lambda reason, estop: control.estop(reason) if estop else control.abort(reason))
-        record = unused(devices.config.recordings / recording_name(ctx.job_id, f"{spec.kind}.mcap"))
-        record.parent.mkdir(parents=True, exist_ok=True)
-        store.update(ctx.job_id, recording=record.name)  # written before the recording is begun
-        sim_params = devices.sim_params if connect is None and devices.sim_params.is_file() else None
-
-        def to_hub(sample: dict[str, Any]) -> None:
-            ctx.hub.update("vehicle", {"job": ctx.job_id, **sample})
-            ctx.report(sample["t_s"] / expected_s, f"{sample['t_s']:.0f} s  {sample['phase']}")
-
         view: JobLiveView | None = None
-        if live is not None:  # on this thread: the server ends with it at worst
+        if live is not None:  # first (a viewer that does not start fails the job before anything else), and on
+            ctx.report(None, "starting the live view")  # this thread: its server ends with the thread at worst
             view = JobLiveView(*live, ctx.job_id)
             ctx.show_live_view(view.open())
         try:
+            record = unused(devices.config.recordings / recording_name(ctx.job_id, f"{spec.kind}.mcap"))
+            record.parent.mkdir(parents=True, exist_ok=True)
+            store.update(ctx.job_id, recording=record.name)  # written before the recording is begun
+            sim_params = devices.sim_params if connect is None and devices.sim_params.is_file() else None
+
+            def to_hub(sample: dict[str, Any]) -> None:
+                ctx.hub.update("vehicle", {"job": ctx.job_id, **sample})
+                ctx.report(sample["t_s"] / expected_s, f"{sample['t_s']:.0f} s  {sample['phase']}")
+
             summary = run_trial(
                 spec,
                 record,

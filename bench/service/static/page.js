@@ -154,6 +154,10 @@ async function refreshJobs() {
         const b = document.createElement("button"); b.textContent = "cancel";
         b.onclick = () => api("POST", `/api/jobs/${j.id}/cancel`).then(refreshJobs, (e) => say(e.message, true));
         actions.append(b);
+        if (j.live_url) {  // Rerun's web viewer, on 127.0.0.1: this machine, or an SSH tunnel (j.live.reach)
+          const a = document.createElement("a"); a.href = j.live_url; a.target = "_blank"; a.rel = "noopener";
+          a.textContent = "live view"; a.title = j.live.reach; a.className = "live-link"; actions.append(" ", a);
+        }
       } else if (j.kind === "calibration" && j.result && j.result.plot) {
         const a = document.createElement("a"); a.href = j.result.plot; a.textContent = "plot"; actions.append(a);
       }
@@ -194,6 +198,7 @@ $("#trial-form").addEventListener("submit", async (event) => {
   if (f.get("vehicle")) body.vehicle = f.get("vehicle");
   if (f.get("mass_kg")) body.payload = { mass_kg: Number(f.get("mass_kg")) };
   if (f.get("hover_s")) body.flight = { hover_s: Number(f.get("hover_s")), settle_hold_s: 0 };
+  if (f.get("live")) body.live = true;
   try { const job = await api("POST", "/api/trials", body); say(`trial started: job ${job.id}`); }
   catch (e) { say(e.message, true); }
   refreshJobs();
