@@ -598,6 +598,7 @@ CORPUS: list[Case] = [
     C("serve --host 0.0.0.0 --data sd", "--token", absent=("sd",)),
     C("serve --port 0 --data sd", "--port", absent=("sd",)),
     C("serve --port 70000 --data sd", "--port", absent=("sd",)),
+    C("serve --live-jobs -1 --data sd", "--live-jobs", absent=("sd",)),
     C("serve --backend bogus --data sd", "--backend", absent=("sd",)),
     C("serve --stand serial:///dev/x --data sd", "--stand goes with --backend hw", absent=("sd",)),
     C("serve --backend hw --stand bogus://x --data sd", "unknown scheme"),
