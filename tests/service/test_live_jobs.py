@@ -200,3 +200,14 @@ def test_a_live_job_whose_viewer_does_not_start_fails_before_it_flies_and_holds_
         assert job["recording"] is None and job["live_url"] is None  # nothing flew, nothing was recorded
         assert views.in_use == 0  # its slot is free
         assert c.get("/api/devices").json()["vehicle"]["in_use_by"] is None
+
+
+def test_the_schema_documents_live_and_beyond_loopback_the_job_spells_the_tunnel(tmp_path: Path) -> None:
+    with app_client(tmp_path / "data") as c:
+        schemas = c.get("/openapi.json").json()["components"]["schemas"]
+    assert schemas["TrialRequest"]["properties"]["live"]["default"] is False
+    assert "live_url" in schemas["JobOut"]["properties"]
+    assert schemas["LiveOut"]["properties"]["host"]["const"] == "127.0.0.1"
+    reach = LiveViews(ServiceConfig(data=tmp_path, host="10.0.0.5", token=TOKEN)).reach(9090, 9876)
+    assert "ssh -N -L 9090:127.0.0.1:9090 -L 9876:127.0.0.1:9876 10.0.0.5" in reach, reach
+    assert "127.0.0.1 only" in reach and "token" in reach
