@@ -3,9 +3,16 @@
 :class:`Sitl` steps the vehicle at 1 kHz scaled by ``speed`` against a monotonic clock: the
 number of steps due is computed from the start time, so the simulation never drifts; when it
 is late it catches up in batches of at most ``max_batch_steps`` and services MAVLink between
-batches. Between steps it waits in ``select`` on the sockets, so a command is handled within a
-millisecond of its arrival without busy-waiting. Everything runs in one thread: the vehicle is
-only touched from there.
+batches. Between wake-ups it waits in ``select`` on the sockets, so a command is handled as soon as
+it arrives without busy-waiting. Everything runs in one thread: the vehicle is only touched from there.
+
+The physics steps 1 ms at a time, but the loop wakes on its own only every ``wake_period_s`` of
+wall time (default :data:`WAKE_PERIOD_S`, 4 ms) and runs the steps due then: PX4's own SITL worlds
+step Gazebo at 4 ms (``<max_step_size>0.004</max_step_size>``, ``real_time_update_rate`` 250 in
+PX4-SITL_gazebo-classic's ``worlds/empty.world``), and on this machine a wake-up costs more than a
+step, so waking every 1 ms spent most of the loop's CPU in ``select`` itself (docs/performance.md).
+A message that arrives wakes it at once, so a command's latency is unchanged; the vehicle's state
+is then at most one period behind the wall clock.
 
 Extra simulated devices (the Dynamixel bus, the thrust stand) attach as :class:`SimDevice`:
 started before the loop (their connection text goes in the ready line), polled in the loop
@@ -31,6 +38,8 @@ if TYPE_CHECKING:
     from bench.sim.vehicle.vehicle import SimVehicle
 
 MIN_SPEED, MAX_SPEED = 0.05, 50.0
+#: wall time between the loop's own wake-ups (s): PX4 SITL's 250 Hz world step
+WAKE_PERIOD_S = 0.004
 
 
 class SimDevice(Protocol):
@@ -70,7 +79,9 @@ class Sitl:
     """Runs a vehicle and its MAVLink server in real time (see the module docstring).
 
     :param speed: simulated seconds per wall second
-    :param max_batch_steps: most steps run before servicing I/O when catching up
+    :param max_batch_steps: most steps run before servicing I/O when catching up (at least the
+        steps of one wake period)
+    :param wake_period_s: wall time between the loop's own wake-ups (I/O wakes it sooner)
     """
 
     def __init__(
@@ -82,8 +93,11 @@ class Sitl:
         devices: Sequence[SimDevice] = (),
         max_batch_steps: int = 20,
         clock: Callable[[], float] = time.monotonic,
+        wake_period_s: float = WAKE_PERIOD_S,
     ) -> None:
         check_number("speed", speed, ge=MIN_SPEED, le=MAX_SPEED)
+        check_number("wake_period_s", wake_period_s, ge=0.0, le=0.05)
+        self.wake_period_s = wake_period_s
         self.vehicle = vehicle
         self.server = server
         self.speed = speed
@@ -119,6 +133,8 @@ class Sitl:
     def run(self) -> SitlStats:
         """Run in the calling thread until :meth:`stop`."""
         wall_per_step = self.vehicle.dt_s / self.speed
+        per_wake = max(1, round(self.wake_period_s / wall_per_step))  # steps between timed wake-ups
+        batch = max(self.max_batch_steps, per_wake)
         fds = self.server.fileno_list()
         t0 = self._clock()
         stats = self.stats
@@ -126,7 +142,7 @@ class Sitl:
             now = self._clock()
             due = int((now - t0) / wall_per_step) - stats.steps
             if due > 0:
-                n = min(due, self.max_batch_steps)
+                n = min(due, batch)
                 self.vehicle.step(n)
                 stats.steps += n
                 if due > n:
@@ -136,7 +152,7 @@ class Sitl:
             self.server.service()
             for device in self.devices:
                 device.poll(self.vehicle)
-            wait_s = t0 + (stats.steps + 1) * wall_per_step - self._clock()
+            wait_s = t0 + (stats.steps + per_wake) * wall_per_step - self._clock()
             if wait_s > 0:
                 select.select(fds, [], [], wait_s)
         return stats
