@@ -146,29 +146,42 @@ def test_a_damaged_history_is_refused_in_one_line_or_kept_aside(tmp_path: Path, 
 
 
 def test_parameter_requests_hold_the_vehicle_against_each_other_and_a_trial(service: Service) -> None:
-    answers: list[httpx.Response] = []
-    go = threading.Barrier(6)
+    """Six pushes at once: one holds the vehicle, five get 409, and so does a trial asked meanwhile.
 
-    def push() -> None:
-        go.wait()
+    The trial is asked once a 409 naming the push is back (the winner holds the vehicle then) and
+    before the winner has answered; a round where the winner ended first proves nothing and is flown
+    again (a push takes far longer than a 409)."""
+    for _round in range(3):
+        answers: list[httpx.Response] = []
+        go = threading.Barrier(6)
+
+        def push(answers: list[httpx.Response] = answers, go: threading.Barrier = go) -> None:
+            go.wait()
+            with service.client() as c:
+                answers.append(c.post("/api/params/push", headers=service.auth))
+
+        pushes = [threading.Thread(target=push) for _ in range(6)]
+        for t in pushes:
+            t.start()
+        deadline = time.monotonic() + 30.0
+        while not any(a.status_code == 409 for a in answers) and time.monotonic() < deadline:
+            time.sleep(0.005)
+        winner_done = any(a.status_code == 200 for a in answers)
         with service.client() as c:
-            answers.append(c.post("/api/params/push", headers=service.auth))
-
-    pushes = [threading.Thread(target=push) for _ in range(6)]
-    for t in pushes:
-        t.start()
-    time.sleep(0.3)  # the pushes are on the vehicle now
-    with service.client() as c:
-        trial = c.post("/api/trials", json={"kind": "hover", "flight": {"hover_s": 5}}, headers=service.auth)
-        if trial.status_code == 202:  # the defect: a flight beside the pushes; stop it before failing
-            c.post("/api/estop")
-            service.wait_job(trial.json()["id"])
-    for t in pushes:
-        t.join(60)
-    codes = sorted(a.status_code for a in answers)
-    assert trial.status_code == 409 and trial.json()["field"] == "device", trial.text
-    assert codes == [200, 409, 409, 409, 409, 409], [a.text for a in answers]
-    assert all("parameter push" in a.json()["detail"] for a in answers if a.status_code == 409)
+            trial = c.post("/api/trials", json={"kind": "hover", "flight": {"hover_s": 5}}, headers=service.auth)
+            if trial.status_code == 202:  # the defect: a flight beside the pushes; stop it before failing
+                c.post("/api/estop")
+                service.wait_job(trial.json()["id"])
+        for t in pushes:
+            t.join(60)
+        if winner_done:
+            continue
+        codes = sorted(a.status_code for a in answers)
+        assert trial.status_code == 409 and trial.json()["field"] == "device", trial.text
+        assert codes == [200, 409, 409, 409, 409, 409], [a.text for a in answers]
+        assert all("parameter push" in a.json()["detail"] for a in answers if a.status_code == 409)
+        return
+    pytest.fail("in 3 rounds the winning push ended before the trial could be asked beside it")
 
 
 def test_a_pulled_parameter_file_never_takes_an_existing_name(service: Service) -> None:
