@@ -211,7 +211,9 @@ def scalar_vs_batched(spec: VehicleSpec, warm_starts: list[tuple[Payload, FloatA
 
 NUMBA_NOTE = (
     "**Tried and not adopted: numba-compiled kernels** (branch `h24-solver`, measured 2026-12-24 under load "
-    "3-5): cold 1.38 ms median / 2.60 ms worst, warm 0.49 ms, i.e. about 3x/2.4x faster than numpy, but "
+    "3-5): cold 1.38 ms median / 2.60 ms worst, warm 0.49 ms, i.e. about 3x/2.4x faster than numpy (against "
+    "numpy's 4.01 / 1.20 ms of the 2026-12-18 run on another machine; against this run's figures above, on "
+    "this machine, more), but "
     "numba compiles them on first use for 1.5-2.5 min per machine (and after any edit), and every later "
     "process pays ~1.4 s (numba import and cache load) at its first solve against 0.02 s now; a CLI user's "
     "first `bench morphology` would wait minutes, and the suite spawns hundreds of processes. Without those "
