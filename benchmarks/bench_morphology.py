@@ -425,8 +425,8 @@ def run() -> str:
                 f"{t['paper_cold'][i] * 1e3:.2f}" + capped["paper_cold"],
                 f"{t['paper_warm'][i] * 1e3:.2f}" + capped["paper_warm"],
                 f"{t['slsqp'][i] * 1e3:.1f}",
-                f"{ratio['paper_cold'][i]:.2f}x",
-                f"{ratio['paper_warm'][i]:.2f}x",
+                f"{ratio['paper_cold'][i]:.3g}",
+                f"{ratio['paper_warm'][i]:.3g}",
             ]
         )
         quality_rows.append(
@@ -472,7 +472,7 @@ def run() -> str:
     def ratios(k: str) -> str:
         r, ex = ratio[k], k.removeprefix("paper_")
         return (
-            f"exact {ex} / this: {med[ex] / med[k]:.2f} (medians); per case {min(r):.3f}-{max(r):.2f} (median "
+            f"exact {ex} / this: {med[ex] / med[k]:.2f} (medians); per case {min(r):.3g}-{max(r):.3g} (median "
             f"{statistics.median(r):.2f}), exact faster in {sum(v < 1.0 for v in r)}/{n}"
         )
 
