@@ -527,6 +527,23 @@ def run() -> str:
         where = ", ".join(f"{d} {r * 100:g} cm ({s:.2f} s)" for d, r, s in stuck[k])
         return f"{what} ran into the {cap}-step cap without converging in {len(stuck[k])}/{n}: {where}"
 
+    def cycle_text(k: str) -> str:
+        """How a capped run ends: its last two steps, from the first capped case of row ``k``."""
+        i = next(i for i, r in enumerate(results[k]) if not r.certified)
+        start = nudged_x if k == "paper_cold" else paper_prevs[i]
+        payload = all_cases[i][2]
+        last = [paper.solve(spec, payload, paper.PaperSettings(max_iter=m), start).theta_rad for m in (cap - 2, cap)]
+        before = paper.solve(spec, payload, paper.PaperSettings(max_iter=cap - 1), start).theta_rad
+        step = math.degrees(float(np.abs(last[1] - before).max()))
+        back = math.degrees(float(np.abs(last[1] - last[0]).max()))
+        return (
+            f" How such a run ends ({all_cases[i][0]} {all_cases[i][1] * 100:g} cm, {k.replace('paper_', 'fair ')}): "
+            f"its last step moves an arm {step:.4f} deg, above the {paper.PaperSettings().tol_deg:g} deg tolerance, "
+            f"and two steps bring it back to within {back:.1e} deg: a 2-cycle next to the answer "
+            f"({'/'.join(f'{v:.2f}' for v in np.degrees(last[1]))} deg against the exact "
+            f"{'/'.join(f'{v:.2f}' for v in np.degrees(answers['cold'][i]))} deg) that the cap ends."
+        )
+
     fair_more_power = sum(
         float(evaluate(spec, answers["paper_cold"][i], p).power_w)
         > float(evaluate(spec, answers["cold"][i], p).power_w) * (1 + 1e-9)
@@ -542,9 +559,8 @@ def run() -> str:
         f"The step cap, `paper.PaperSettings.max_iter`, is {cap} on main: {stuck_text('paper_cold', 'fair cold')}; "
         f"{stuck_text('paper_warm', 'fair warm')}; {stuck_text('paper', 'as printed')}"
         + (
-            " (`!` in the table: such a run chatters across the equal-thrust set, where grad eta turns abruptly, "
-            "until the cap, and is timed as it is: the fair rows' worst times are the cap, their medians the "
-            "fairer figure)."
+            f" (`!` in the table: timed as it is; the fair rows' worst times are the cap, their medians the "
+            f"fairer figure).{cycle_text(next(k for k in ('paper_cold', 'paper_warm') if stuck[k]))}"
             if capped_any
             else "."
         )
