@@ -6,19 +6,18 @@ import contextlib
 import math
 from collections.abc import Iterator
 from enum import StrEnum
+from typing import TYPE_CHECKING
 
 import typer
-from rich.console import Console
-from rich.table import Table
 
 from bench.checks import check_int, check_number
 from bench.commands.connect_opt import accept, connect_option
-from bench.connect import open_arms, start_arms_twin
-from bench.devices.arms import ArmSet, ArmsState, load_calibration
-from bench.devices.arms.hw import scan_bus
-from bench.devices.arms.open import BUS_OPTIONS
-from bench.devices.arms.xm430 import MODEL_XM430_W350, hardware_error_text
 from bench.errors import DeviceError, ServoFault
+
+if TYPE_CHECKING:
+    from rich.table import Table
+
+    from bench.devices.arms import ArmSet, ArmsState
 
 arms_app = typer.Typer(
     help="The arm servos (Dynamixel XM430 bus): scan, status, move, torque, reboot.", no_args_is_help=True
@@ -45,7 +44,9 @@ class TorqueSwitch(StrEnum):
 def _arms(connect: str, schemes: tuple[str, ...] = DRIVE_SCHEMES) -> Iterator[ArmSet]:
     """Open the arms (refusing schemes the command does not take); a servo fault becomes a
     one-line DeviceError (exit status 2)."""
-    accept(connect, schemes)
+    accept(connect, schemes)  # a bad string is one line before the rig (and its twins) is imported
+    from bench.connect import open_arms
+
     try:
         with open_arms(connect) as arms:
             yield arms
@@ -54,6 +55,10 @@ def _arms(connect: str, schemes: tuple[str, ...] = DRIVE_SCHEMES) -> Iterator[Ar
 
 
 def _status_table(state: ArmsState) -> Table:
+    from rich.table import Table
+
+    from bench.devices.arms.xm430 import hardware_error_text
+
     table = Table(
         title="arms" + ("  [red]FAULTED[/red]" if state.faulted else ""), box=None, header_style="bold underline"
     )
@@ -81,6 +86,15 @@ def _status_table(state: ArmsState) -> Table:
 def scan(connect: str = DriveConnect) -> None:
     """Broadcast-ping the bus and list the servos that answer."""
     cs = accept(connect, DRIVE_SCHEMES)
+    from rich.console import Console
+    from rich.table import Table
+
+    from bench.connect import start_arms_twin
+    from bench.devices.arms import load_calibration
+    from bench.devices.arms.hw import scan_bus
+    from bench.devices.arms.open import BUS_OPTIONS
+    from bench.devices.arms.xm430 import MODEL_XM430_W350
+
     if cs.scheme == "serial":
         cs.check_options(BUS_OPTIONS)
     cal = load_calibration(cs.option("calibration"))
@@ -107,6 +121,8 @@ def scan(connect: str = DriveConnect) -> None:
 @arms_app.command("status")
 def status(connect: str = ReadConnect) -> None:
     """Read every servo once and show angles, currents, temperatures, errors and counters."""
+    from rich.console import Console
+
     with _arms(connect, READ_SCHEMES) as arms:
         Console().print(_status_table(arms.poll()))
 
@@ -123,6 +139,8 @@ def move(
     if len(theta_deg) != 4:
         raise DeviceError(f"need four angles (arms 1..4), got {len(theta_deg)}", field="theta_deg")
     check_number("--timeout-s", timeout_s, gt=0, le=600.0, unit="s")
+    from rich.console import Console
+
     with _arms(connect) as arms:
         try:
             if torque_on:
@@ -168,6 +186,8 @@ def torque(switch: TorqueSwitch = typer.Argument(..., help="on or off"), connect
 def reboot(servo_id: int = typer.Argument(..., help="Dynamixel id (0..252)"), connect: str = DriveConnect) -> None:
     """Reboot one servo: clears its hardware error; settings and torque are restored."""
     check_int("servo id", servo_id, ge=0, le=252)
+    from rich.console import Console
+
     with _arms(connect) as arms:
         arms.reboot(servo_id)
         Console().print(_status_table(arms.poll()))

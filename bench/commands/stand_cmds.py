@@ -16,24 +16,20 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import typer
-from rich.console import Console
-from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
-from rich.table import Table
 
 from bench import project, shipped
 from bench.checks import check_int, check_number
 from bench.commands.connect_opt import accept, connect_help, connect_option
-from bench.connect import open_stand
 from bench.devices.stand.base import LIMIT_RANGES
-from bench.devices.stand.hw import DEFAULT_BAUD, ESTOP_CONFIRM_S, send_estop
 from bench.devices.stand.protocol import MAX_STREAM_HZ
 from bench.errors import CalibrationError, DeviceError, SafetyTrip, SpecError, UserError
-from bench.trials.calibration.spec import SweepSpec, load_sweep_spec, recorded_sweep_spec, spec_differences
-from bench.trials.calibration.store import calibration_dir, current_record, scan_store, set_current, where
-from bench.vehicles import load_vehicle
 
-if TYPE_CHECKING:  # the fit pulls in scipy and matplotlib: import it only when calibrating
-    from bench.trials.calibration.calibrate import CalibrationOutcome
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.progress import Progress, TaskID
+
+    from bench.trials.calibration.calibrate import CalibrationOutcome  # scipy and matplotlib: only when calibrating
+    from bench.trials.calibration.spec import SweepSpec
 
 DEFAULT_SPEC = shipped.SWEEPS / "default.toml"
 #: a simulated stand's clock, stand seconds per wall second, unless the connection string gives one:
@@ -82,6 +78,9 @@ def _present(outcome: CalibrationOutcome, as_json: bool, source: str) -> None:
     if as_json:
         typer.echo(json.dumps(outcome.summary(), indent=2))
         return
+    from rich.console import Console
+    from rich.table import Table
+
     console = Console()
     fit = outcome.fit
     table = Table(title=f"rotor calibration: {source}", box=None, show_header=False)
@@ -159,8 +158,6 @@ def calibrate(
     outliers) to be stored as usable; one that fails is stored as rejected, never made current,
     and the command exits with status 2 saying why.
     """
-    from bench.trials.calibration.calibrate import calibrate_csv, calibrate_stand, prepare_output
-
     if min_thrust_n is not None:
         check_number("--min-thrust", min_thrust_n, ge=0, le=LIMIT_RANGES["thrust_n_max"][1], unit="N")
     check_number("--settle", settle_s, ge=0, le=60.0, unit="s")
@@ -170,6 +167,8 @@ def calibrate(
             raise UserError(
                 "--from-csv fits a log: it takes no --connect/--backend/--recording/--spec", field="from_csv"
             )
+        from bench.trials.calibration.calibrate import calibrate_csv
+
         outcome = calibrate_csv(
             from_csv,
             out_dir,
@@ -193,6 +192,12 @@ def calibrate(
     spec = _sweep_spec(spec_path, cs.target if cs.scheme == "replay" else None)
     if min_thrust_n is not None:
         spec = dataclasses.replace(spec, min_thrust_n=min_thrust_n)
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from bench.connect import open_stand
+    from bench.trials.calibration.calibrate import calibrate_stand, prepare_output
+
     with open_stand(
         connection, limits=spec.limits, slew_us_per_s=spec.slew_us_per_s, watchdog_s=spec.watchdog_s
     ) as stand:
@@ -255,6 +260,8 @@ def _sweep_spec(spec_path: Path | None, replayed: str | None) -> SweepSpec:
     ones), so without ``--spec`` it takes the recording's, and a ``--spec`` that differs is
     refused up front rather than reported as a dump of diverging commands.
     """
+    from bench.trials.calibration.spec import load_sweep_spec, recorded_sweep_spec, spec_differences
+
     recorded = recorded_sweep_spec(replayed) if replayed is not None else None
     if spec_path is None:
         return recorded if recorded is not None else load_sweep_spec(DEFAULT_SPEC)
@@ -284,6 +291,9 @@ def _refuse_rejected(outcome: CalibrationOutcome) -> None:
 @stand_app.command("identify")
 def identify(connect: str = ReadConnect) -> None:
     """Ask the stand who it is (vendor, model, serial, firmware, protocol)."""
+    accept(connect, READ_SCHEMES)  # a bad string is one line before the rig (and its twins) is imported
+    from bench.connect import open_stand
+
     with open_stand(connect) as stand:
         info = stand.info
         typer.echo(f"{info.stand_id}  firmware {info.firmware}  protocol {info.protocol_version}")
@@ -293,6 +303,8 @@ def identify(connect: str = ReadConnect) -> None:
 def tare(connect: str = DriveConnect) -> None:
     """Zero the load cells (the motor must be stopped)."""
     accept(connect, DRIVE_SCHEMES)  # a recording's samples are tared already; there is nothing to zero
+    from bench.connect import open_stand
+
     with open_stand(connect) as stand:
         result = stand.tare()
         typer.echo(
@@ -307,6 +319,8 @@ def estop(connect: str = connect_option(EXAMPLES, ("serial",), None, envvar="BEN
     Exit status 2 when the stand does not confirm (OK,ESTOP) within half a second.
     """
     cs = accept(connect, ("serial",))
+    from bench.devices.stand.hw import DEFAULT_BAUD, ESTOP_CONFIRM_S, send_estop
+
     if not send_estop(cs.target, cs.baud(DEFAULT_BAUD)):
         raise DeviceError(
             f"e-stop sent to {cs.target}, not confirmed: no OK,ESTOP within {ESTOP_CONFIRM_S:g} s "
@@ -325,6 +339,9 @@ def monitor(
     """Stream with the motor stopped and show the link counters and mean readings."""
     check_number("--seconds", seconds, gt=0, le=600, unit="s")
     check_int("--rate", rate_hz, ge=1, le=MAX_STREAM_HZ)
+    accept(connect, READ_SCHEMES)
+    from bench.connect import open_stand
+
     with open_stand(connect) as stand:
         stand.start_stream(rate_hz)
         first = stand.next_sample()
@@ -351,6 +368,12 @@ def calibrations() -> None:
 
     A damaged record is listed as such and the command exits with status 2 naming it.
     """
+    from rich.console import Console
+    from rich.table import Table
+
+    from bench.trials.calibration.store import calibration_dir, current_record, scan_store, where
+    from bench.vehicles import load_vehicle
+
     folder = calibration_dir()
     if not folder.exists():
         gamma = load_vehicle().rotor.gamma_w_per_n1_5
@@ -395,6 +418,8 @@ def calibrations() -> None:
 @stand_app.command("use")
 def use(record: str = typer.Argument(..., help="record name (file name in the store)")) -> None:
     """Make a calibration record the one the model uses."""
+    from bench.trials.calibration.store import set_current
+
     path = set_current(record)
     typer.echo(f"current calibration: {path}")
 
