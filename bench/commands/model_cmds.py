@@ -1,7 +1,7 @@
 """CLI commands of the model area: ``bench morphology`` and ``bench paper-grid`` (parse, call, present).
 
-The solvers are imported inside the commands: they pull in scipy.optimize (~0.4 s), which
-every other ``bench`` command would otherwise pay at start-up.
+The model is imported inside the commands, once the payload is checked: numpy and the solvers'
+scipy.optimize (~0.4 s) would otherwise be paid at start-up by every other ``bench`` command.
 """
 
 from __future__ import annotations
@@ -12,22 +12,19 @@ from enum import StrEnum
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
-import numpy as np
 import typer
-from rich import box
-from rich.console import Console
-from rich.table import Table
 
 from bench.bounds import FLIGHT_PAYLOAD
 from bench.errors import InfeasiblePayload
-from bench.model.geometry import X_CONFIG_RAD
-from bench.model.metrics import MorphologyFigures, evaluate
-from bench.model.vehicle import Payload, VehicleSpec
-from bench.trials.calibration.store import load_vehicle_calibrated
 
 if TYPE_CHECKING:
+    import numpy as np
+    from rich.console import Console
+
+    from bench.model.metrics import MorphologyFigures
     from bench.model.morphology import MorphologyResult
     from bench.model.morphology.result import ThrustViolation
+    from bench.model.vehicle import Payload, VehicleSpec
 
 
 class Method(StrEnum):
@@ -47,12 +44,16 @@ def register(app: typer.Typer) -> None:
 
 def _spec(vehicle: Path | None, no_spacing: bool) -> VehicleSpec:
     """The vehicle, with gamma from the calibration in use (``bench stand use``; 8.9 by default)."""
+    from bench.trials.calibration.store import load_vehicle_calibrated
+
     spec = load_vehicle_calibrated(vehicle)
     return spec.without_spacing() if no_spacing else spec
 
 
 def _console() -> Console:
     """Rich console; when not a terminal (a pipe, a file) wide enough for the tables."""
+    from rich.console import Console
+
     console = Console()
     return console if console.is_terminal else Console(width=110)
 
@@ -85,6 +86,8 @@ def _fmt4(values: np.ndarray, digits: int) -> str:
 
 def _flight_payload(mass_kg: float, at_m: tuple[float, float]) -> Payload:
     """The payload of ``--payload-mass`` / ``--payload-at`` inside what the bench flies (bench.bounds)."""
+    from bench.model.vehicle import Payload
+
     return Payload(FLIGHT_PAYLOAD.check_mass("--payload-mass", mass_kg), FLIGHT_PAYLOAD.check_at("--payload-at", at_m))
 
 
@@ -107,11 +110,15 @@ def morphology(
     ] = None,
 ) -> None:
     """The optimal arm angles for a payload (max efficiency, then controllability), beside the X configuration."""
+    spec = _spec(vehicle, no_spacing)
+    payload = _flight_payload(payload_mass, payload_at)
+    import numpy as np
+
+    from bench.model.geometry import X_CONFIG_RAD
+    from bench.model.metrics import evaluate
     from bench.model.morphology import evaluate_morphology, optimal_morphology
     from bench.model.morphology.result import thrust_violation
 
-    spec = _spec(vehicle, no_spacing)
-    payload = _flight_payload(payload_mass, payload_at)
     t0 = time.perf_counter()  # a method whose answer cannot fly raises (exit 2): it is never printed
     if theta_deg is not None:
         result = evaluate_morphology(spec, np.radians(np.asarray(theta_deg, dtype=float)), payload)
@@ -136,6 +143,10 @@ def morphology(
 def _print_result(
     result: MorphologyResult, x_fig: MorphologyFigures, x_bad: ThrustViolation | None, solve_time_s: float
 ) -> None:
+    import numpy as np
+    from rich import box
+    from rich.table import Table
+
     fig = result.figures
     p = result.payload
     title = f"morphology ({result.method}) for {p.mass_kg:g} kg at ({p.pos_body_m[0]:g}, {p.pos_body_m[1]:g}) m" + (
@@ -176,11 +187,16 @@ def paper_grid(
     vehicle: VehicleOpt = None,
 ) -> None:
     """Optimal morphologies for the paper's payload grid (+x, +y, diagonal; 0-20 cm) against the X configuration."""
+    spec = _spec(vehicle, no_spacing)
+    _flight_payload(payload_mass, (0.0, 0.0))
+    from rich import box
+    from rich.table import Table
+
+    from bench.model.geometry import X_CONFIG_RAD
+    from bench.model.metrics import evaluate
     from bench.model.morphology import optimal_morphology, paper_payload_cases
     from bench.model.morphology.result import thrust_violation
 
-    spec = _spec(vehicle, no_spacing)
-    _flight_payload(payload_mass, (0.0, 0.0))
     table = Table(
         title=f"optimal morphology vs X configuration, {payload_mass:g} kg payload "
         f"(gamma {spec.rotor.gamma_w_per_n1_5:g} W/N^1.5)",

@@ -6,14 +6,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
 import typer
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-from rich.table import Table
 
 from bench.checks import check_int, check_number
 from bench.errors import ParamError
 
 if TYPE_CHECKING:
+    from rich.progress import Progress
+
     from bench.devices.vehicle.params_file import ParamEntry
 
 DEFAULT_CONNECT = "udpin://0.0.0.0:14550"
@@ -25,7 +24,6 @@ FIRMWARE_FILE = "firmware_params/morphing_quad.params"
 params_app = typer.Typer(
     help="Pull, push and compare autopilot parameters over MAVLink (pymavlink).", no_args_is_help=True
 )
-_err = Console(stderr=True)
 ConnectOpt = Annotated[
     str,
     typer.Option("--connect", help="udpin://HOST:PORT, udpout://HOST:PORT, tcp://HOST:PORT or serial://DEVICE?baud=N"),
@@ -34,8 +32,16 @@ TimeoutOpt = Annotated[float, typer.Option(help="seconds to wait for the vehicle
 
 
 def _progress(label: str) -> Progress:
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
     return Progress(
-        TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=_err, transient=True
+        TextColumn(label),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=Console(stderr=True),
+        transient=True,
     )
 
 
@@ -107,6 +113,9 @@ def params_diff(
     show_all: Annotated[bool, typer.Option("--all", help="also list the vehicle's parameters FILE lacks")] = False,
 ) -> None:
     """Show how the vehicle's parameters differ from FILE. Exit status 1 if they differ."""
+    from rich.console import Console
+    from rich.table import Table
+
     from bench.devices.vehicle.params_file import DiffKind, diff_params
 
     path, reference = _reference(file)

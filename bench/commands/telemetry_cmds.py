@@ -6,16 +6,15 @@ import dataclasses
 import datetime as _dt
 import json
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
-from rich.console import Console
-from rich.table import Table
 
 from bench.commands.ulog_cmds import PARTIAL_HELP, as_recording
 from bench.errors import CorruptRecording, TruncatedRecording
-from bench.telemetry.reader import RecordingSummary, TopicSummary, open_recording
-from bench.telemetry.recover import recover
+
+if TYPE_CHECKING:
+    from bench.telemetry.reader import RecordingSummary, TopicSummary
 
 _METADATA_VALUE_WIDTH = 60
 
@@ -48,6 +47,8 @@ def info(
 
 
 def _info(recording: Path, as_json: bool, verify: bool, shown: str) -> None:
+    from bench.telemetry.reader import open_recording
+
     rec = open_recording(recording)
     summary = rec.summary()
     if rec.truncated:
@@ -82,6 +83,10 @@ def recover_cmd(
     output: Annotated[Path, typer.Option("-o", "--output", help="Where to write the recovered file.")],
 ) -> None:
     """Rewrite a damaged recording as a complete, indexed file with every readable message."""
+    from rich.console import Console
+
+    from bench.telemetry.recover import recover
+
     with Console(stderr=True).status(f"recovering {broken} ..."):
         result = recover(broken, output)
     notes = []
@@ -141,6 +146,9 @@ def _rate_cell(t: TopicSummary, duration_s: float) -> str:
 
 
 def _print_summary(summary: RecordingSummary) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
     console = Console()
     console.print(summary.path, style="bold", markup=False, highlight=False)
     span = f" ({_utc(summary.start_ns)} .. {_utc(summary.end_ns)})" if summary.message_count else ""

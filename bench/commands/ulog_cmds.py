@@ -11,12 +11,12 @@ import json
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
-import numpy as np
 import typer
 
-from bench.telemetry.ulog_import import ImportReport, import_ulog, read_ulog
+if TYPE_CHECKING:
+    from bench.telemetry.ulog_import import ImportReport
 
 PARTIAL_HELP = "Use the readable part of a truncated or damaged ULog (a note says what is missing)."
 
@@ -37,6 +37,8 @@ def as_recording(path: Path, partial: bool = False) -> Iterator[tuple[Path, Impo
     if not is_ulog(path):
         yield path, None
         return
+    from bench.telemetry.ulog_import import import_ulog, read_ulog
+
     log = read_ulog(path, partial=partial)
     with tempfile.TemporaryDirectory(prefix="bench-ulog-") as tmp:
         report = import_ulog(log, Path(tmp) / f"{path.stem}.mcap")
@@ -49,6 +51,8 @@ def import_cmd(
     partial: Annotated[bool, typer.Option("--partial", help=PARTIAL_HELP)] = False,
 ) -> None:
     """Convert a PX4 ULog to a bench recording: mapped topics onto the catalogue, the rest as /px4/<topic>."""
+    from bench.telemetry.ulog_import import import_ulog, read_ulog
+
     report = import_ulog(read_ulog(log, partial=partial), output)
     mapped = ", ".join(f"{t} {n}" for t, n in report.counts.items() if not t.startswith("/px4/"))
     kept = sum(1 for t in report.counts if t.startswith("/px4/"))
@@ -64,6 +68,8 @@ def estimate_cmd(
 ) -> None:
     """Run the companion's estimator offline on a flight: mass, CoG, inertia, their confidence and
     windows; beside it the mass PX4's hover_thrust_estimate implies, where the log has one."""
+    import numpy as np
+
     from bench.trials.offline_estimate import estimate_recording
 
     with as_recording(recording, partial) as (path, report):
