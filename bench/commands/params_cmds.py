@@ -50,9 +50,10 @@ def _check_timeout(timeout: float) -> float:
 
 
 def _pull(connect: str, timeout: float) -> list[ParamEntry]:
-    from bench.devices.vehicle.param_client import ParamClient
+    timeout_s = _check_timeout(timeout)
+    from bench.devices.vehicle.param_client import ParamClient  # pymavlink: once the input is checked
 
-    with ParamClient.connect(connect, timeout_s=_check_timeout(timeout)) as client, _progress("pulling") as bar:
+    with ParamClient.connect(connect, timeout_s=timeout_s) as client, _progress("pulling") as bar:
         task = bar.add_task("pull", total=None)
         return client.pull(progress=lambda done, total: bar.update(task, completed=done, total=total))
 
@@ -88,11 +89,12 @@ def params_push(
     armed_ok: Annotated[bool, typer.Option("--armed-ok", help="push even if the vehicle is armed")] = False,
 ) -> None:
     """Set every parameter of FILE on the vehicle, each confirmed by its echo."""
-    from bench.devices.vehicle.param_client import ParamClient
-
     path, entries = _reference(file)
     check_int("--retries", retries, ge=0, le=100, error=ParamError)
-    with ParamClient.connect(connect, timeout_s=_check_timeout(timeout)) as client:
+    timeout_s = _check_timeout(timeout)
+    from bench.devices.vehicle.param_client import ParamClient  # pymavlink: once the input is checked
+
+    with ParamClient.connect(connect, timeout_s=timeout_s) as client:
         if client.armed and not armed_ok:
             raise ParamError("the vehicle is armed: land first, or pass --armed-ok")
         with _progress("pushing") as bar:

@@ -60,18 +60,13 @@ def serve(
 
     The data folder belongs to one service at a time (DATA/service.lock): a second one is refused,
     naming the first, before it touches anything."""
-    import uvicorn
-
-    from bench import project
-    from bench.service.api import create_app
-    from bench.service.config import BACKENDS, ServiceConfig, resolve_token
-    from bench.service.devices import default_stand_recording
-    from bench.service.history import set_aside
-    from bench.service.live import UVICORN_WS
-    from bench.service.lock import data_lock
-
     check_int("--port", port, ge=1, le=65535)
     check_int("--live-jobs", live_jobs, ge=0, le=16)
+    from bench import project
+    from bench.service.config import BACKENDS, ServiceConfig, resolve_token
+    from bench.service.devices import default_stand_recording
+    from bench.service.lock import data_lock
+
     if backend not in BACKENDS:
         raise UserError(f"--backend must be one of {', '.join(BACKENDS)}, got {backend!r}", field="backend")
     hw_only = {"--stand": stand, "--vehicle": vehicle, "--arms": arms}
@@ -105,6 +100,12 @@ def serve(
         replay_recording=recording,
         live_jobs=live_jobs,
     )
+    import uvicorn  # the service itself (FastAPI, the jobs, the rig; ~1 s): once the options are checked
+
+    from bench.service.api import create_app
+    from bench.service.history import set_aside
+    from bench.service.live import UVICORN_WS
+
     try:
         data.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -86,9 +86,10 @@ def mismatch(
     from bench.checks import MAX_SEED, check_int
     from bench.errors import UserError
     from bench.files import write_text_atomic
-    from bench.trials.sweep.mismatch import DEFAULT_PLANTS, MISMATCH_HOVER, mismatch_sweep, mismatch_table
 
     check_int("--seed", seed, ge=0, le=MAX_SEED)
+    from bench.trials.sweep.mismatch import DEFAULT_PLANTS, MISMATCH_HOVER, mismatch_sweep, mismatch_table
+
     if out is not None:  # the folder before the flights: a bad one is refused before anything flies
         try:
             out.mkdir(parents=True, exist_ok=True)

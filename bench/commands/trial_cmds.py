@@ -88,7 +88,6 @@ def _run(
 ) -> None:
     from bench import project, shipped
     from bench.trials.spec import load_trial_spec
-    from bench.trials.trial import run_trial
 
     if spec_path is not None:
         spec_path = shipped.find_spec(spec_path, shipped.TRIALS, "trial spec")
@@ -108,6 +107,8 @@ def _run(
         raise UserError(f"--record {out}: is a directory", field="record")
     if not out.parent.is_dir():
         raise UserError(f"cannot create recording {out}: No such file or directory", field="record")
+    from bench.trials.trial import run_trial  # the rig, the companion, MAVSDK: once the input is checked
+
     with live_view(live, live_port, live_save) as tap:
         typer.echo(_what_it_flies(spec, spec_path), err=True)  # once the live view (if any) is up
         summary = run_trial(
