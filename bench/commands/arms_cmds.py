@@ -82,6 +82,12 @@ def _status_table(state: ArmsState) -> Table:
     return table
 
 
+def _show(state: ArmsState) -> None:
+    from rich.console import Console
+
+    Console().print(_status_table(state))
+
+
 @arms_app.command("scan")
 def scan(connect: str = DriveConnect) -> None:
     """Broadcast-ping the bus and list the servos that answer."""
@@ -121,10 +127,8 @@ def scan(connect: str = DriveConnect) -> None:
 @arms_app.command("status")
 def status(connect: str = ReadConnect) -> None:
     """Read every servo once and show angles, currents, temperatures, errors and counters."""
-    from rich.console import Console
-
     with _arms(connect, READ_SCHEMES) as arms:
-        Console().print(_status_table(arms.poll()))
+        _show(arms.poll())
 
 
 @arms_app.command("move")
@@ -139,8 +143,6 @@ def move(
     if len(theta_deg) != 4:
         raise DeviceError(f"need four angles (arms 1..4), got {len(theta_deg)}", field="theta_deg")
     check_number("--timeout-s", timeout_s, gt=0, le=600.0, unit="s")
-    from rich.console import Console
-
     with _arms(connect) as arms:
         try:
             if torque_on:
@@ -165,7 +167,7 @@ def move(
         except BaseException:
             arms.hold()
             raise
-        Console().print(_status_table(state))
+        _show(state)
 
 
 @arms_app.command("torque")
@@ -186,11 +188,9 @@ def torque(switch: TorqueSwitch = typer.Argument(..., help="on or off"), connect
 def reboot(servo_id: int = typer.Argument(..., help="Dynamixel id (0..252)"), connect: str = DriveConnect) -> None:
     """Reboot one servo: clears its hardware error; settings and torque are restored."""
     check_int("servo id", servo_id, ge=0, le=252)
-    from rich.console import Console
-
     with _arms(connect) as arms:
         arms.reboot(servo_id)
-        Console().print(_status_table(arms.poll()))
+        _show(arms.poll())
 
 
 def register(app: typer.Typer) -> None:

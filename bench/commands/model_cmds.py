@@ -1,7 +1,7 @@
 """CLI commands of the model area: ``bench morphology`` and ``bench paper-grid`` (parse, call, present).
 
-The model is imported inside the commands, once the payload is checked: numpy and the solvers'
-scipy.optimize (~0.4 s) would otherwise be paid at start-up by every other ``bench`` command.
+The model (numpy, the solvers) is imported inside the commands, the solvers once the payload is
+checked: no other ``bench`` command pays for them at start-up, nor does a bad ``--payload-mass``.
 """
 
 from __future__ import annotations
