@@ -4,6 +4,11 @@ Each module in ``bench.commands`` exposes ``register(app)``. Errors the user can
 (:class:`bench.errors.UserError`) print one line and exit with status 2. The global options:
 ``--project DIR`` names the project folder (:mod:`bench.project`) for the command it runs;
 ``--verbose`` shows the libraries' logs too (:mod:`bench.logs`: by default they go to a log file).
+
+Start-up stays light (every ``bench ...``, ``--help`` and a bad flag too, imports every command
+module): a command module imports at its top only what its options need, and its heavy dependencies
+(the rig, the model, numpy, rich) inside the command, after checking its input. ``tests/test_startup.py``
+holds this.
 """
 
 from __future__ import annotations
