@@ -6,14 +6,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
 import typer
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-from rich.table import Table
 
 from bench.checks import check_int, check_number
 from bench.errors import ParamError
 
 if TYPE_CHECKING:
+    from rich.progress import Progress
+
     from bench.devices.vehicle.params_file import ParamEntry
 
 DEFAULT_CONNECT = "udpin://0.0.0.0:14550"
@@ -25,7 +24,6 @@ FIRMWARE_FILE = "firmware_params/morphing_quad.params"
 params_app = typer.Typer(
     help="Pull, push and compare autopilot parameters over MAVLink (pymavlink).", no_args_is_help=True
 )
-_err = Console(stderr=True)
 ConnectOpt = Annotated[
     str,
     typer.Option("--connect", help="udpin://HOST:PORT, udpout://HOST:PORT, tcp://HOST:PORT or serial://DEVICE?baud=N"),
@@ -34,8 +32,16 @@ TimeoutOpt = Annotated[float, typer.Option(help="seconds to wait for the vehicle
 
 
 def _progress(label: str) -> Progress:
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
     return Progress(
-        TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=_err, transient=True
+        TextColumn(label),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=Console(stderr=True),
+        transient=True,
     )
 
 
@@ -44,9 +50,10 @@ def _check_timeout(timeout: float) -> float:
 
 
 def _pull(connect: str, timeout: float) -> list[ParamEntry]:
-    from bench.devices.vehicle.param_client import ParamClient
+    timeout_s = _check_timeout(timeout)
+    from bench.devices.vehicle.param_client import ParamClient  # pymavlink: once the input is checked
 
-    with ParamClient.connect(connect, timeout_s=_check_timeout(timeout)) as client, _progress("pulling") as bar:
+    with ParamClient.connect(connect, timeout_s=timeout_s) as client, _progress("pulling") as bar:
         task = bar.add_task("pull", total=None)
         return client.pull(progress=lambda done, total: bar.update(task, completed=done, total=total))
 
@@ -82,11 +89,12 @@ def params_push(
     armed_ok: Annotated[bool, typer.Option("--armed-ok", help="push even if the vehicle is armed")] = False,
 ) -> None:
     """Set every parameter of FILE on the vehicle, each confirmed by its echo."""
-    from bench.devices.vehicle.param_client import ParamClient
-
     path, entries = _reference(file)
     check_int("--retries", retries, ge=0, le=100, error=ParamError)
-    with ParamClient.connect(connect, timeout_s=_check_timeout(timeout)) as client:
+    timeout_s = _check_timeout(timeout)
+    from bench.devices.vehicle.param_client import ParamClient  # pymavlink: once the input is checked
+
+    with ParamClient.connect(connect, timeout_s=timeout_s) as client:
         if client.armed and not armed_ok:
             raise ParamError("the vehicle is armed: land first, or pass --armed-ok")
         with _progress("pushing") as bar:
@@ -107,6 +115,9 @@ def params_diff(
     show_all: Annotated[bool, typer.Option("--all", help="also list the vehicle's parameters FILE lacks")] = False,
 ) -> None:
     """Show how the vehicle's parameters differ from FILE. Exit status 1 if they differ."""
+    from rich.console import Console
+    from rich.table import Table
+
     from bench.devices.vehicle.params_file import DiffKind, diff_params
 
     path, reference = _reference(file)
