@@ -41,8 +41,10 @@ demo: $(STAMP)
 
 # five workers on two cores: three fly the real-time flights (mostly waiting on the clock), two run
 # the CPU-bound rest, one per core, and never a flight (tests/scheduling.py)
+# PYTHONDONTWRITEBYTECODE is set on these machines: unset for the suite, the hundreds of Python
+# processes it starts (workers, CLI runs, services) reuse the bytecode the first one compiled
 test: $(STAMP) $(CHROMIUM) firmware
-	BENCH_REQUIRE_FIRMWARE=1 $(BIN)/python -m pytest -q -n 5 --dist loadgroup
+	PYTHONDONTWRITEBYTECODE= BENCH_REQUIRE_FIRMWARE=1 $(BIN)/python -m pytest -q -n 5 --dist loadgroup
 
 lint: $(STAMP)
 	$(BIN)/ruff check bench tests benchmarks

@@ -227,6 +227,11 @@ def calibrate(
     _present(outcome, as_json, connection)
     if outcome.divergence_report:
         typer.echo(f"warning: commands diverged from the recording\n{outcome.divergence_report}", err=True)
+        if outcome.fit is None and outcome.sweep is not None and outcome.sweep.stopped_by is None:
+            raise UserError(
+                f"not fitted: the commands are not the recording's; kept the recording {outcome.recording_path}",
+                field="connect",
+            )
     sweep = outcome.sweep
     if sweep is not None and sweep.stopped_by is not None:
         stop = sweep.stopped_by

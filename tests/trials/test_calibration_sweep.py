@@ -87,7 +87,8 @@ def test_a_replay_with_other_commands_reports_them(live: CalibrationOutcome, tmp
     spec = dataclasses.replace(QUICK, throttle_us=(1200.0, 1350.0, 1400.0))
     replay = run(f"replay://{live.recording_path}", spec, tmp_path)
     assert replay.divergence_report is not None and "1350" in replay.divergence_report
-    assert replay.sweep is not None and not replay.sweep.complete and replay.record is None
+    # whether the recording's data outlast the other commands depends on its timing; either way no fit
+    assert replay.sweep is not None and replay.fit is None and replay.record is None
     strict = run(f"replay://{live.recording_path}?strict=1", spec, tmp_path / "strict")
     assert isinstance(strict.sweep.stopped_by, ReplayDivergence)  # type: ignore[union-attr]
 

@@ -194,7 +194,8 @@ def calibrate_stand(
     store: Path | None = None,
 ) -> CalibrationOutcome:
     """Run ``spec`` on ``stand`` recording to ``out_dir``; fit, judge and store (in ``store``, default
-    the store in effect) when it completes."""
+    the store in effect) when it completes. A replay whose commands diverged from its recording's is
+    never fitted (``divergence_report`` says where), even when its sweep ran to the end."""
     out = prepare_output(out_dir, store)
     # the calibration in use before this sweep, and the vehicle it is for
     metadata, attachments = standard_metadata(vehicle_toml_text(), calibration_metadata(), spec=spec.as_dict())
@@ -217,8 +218,8 @@ def calibrate_stand(
     )
     if isinstance(stand, ReplayStand) and (stand.commands.divergences or stand.commands.missing):
         outcome.divergence_report = stand.commands.report()
-    if not result.complete:
-        return outcome
+    if not result.complete or (isinstance(stand, ReplayStand) and stand.commands.divergences):
+        return outcome  # a replay given other commands than its recording's: its data are not of them, no fit
     fit = _judged_fit(result.plateaus, spec.min_thrust_n, drop_outliers, outcome)
     source = "replay" if isinstance(stand, ReplayStand) else "sweep"
     record = CalibrationRecord(
