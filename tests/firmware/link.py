@@ -23,6 +23,8 @@ class Link:
     kind: str
     ser: serial.Serial = field(init=False)
     pending: bytes = b""
+    #: complete lines read but not yet handed out (those after a reply, in the same read)
+    backlog: list[bytes] = field(default_factory=list)
     #: samples and events seen while waiting for replies (in order)
     samples: list[Sample] = field(default_factory=list)
     events: list[p.Event] = field(default_factory=list)
@@ -36,7 +38,7 @@ class Link:
     def lines(self, timeout_s: float) -> list[bytes]:
         """Every complete line arriving within ``timeout_s`` (at least one read)."""
         deadline = time.monotonic() + timeout_s
-        out: list[bytes] = []
+        out, self.backlog = self.backlog, []
         while True:
             self.pending += self.ser.read(max(1, self.ser.in_waiting))
             *done, self.pending = self.pending.split(b"\n")
@@ -55,9 +57,11 @@ class Link:
     def next_reply(self, timeout_s: float = 3.0) -> p.Reply:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
-            for line in self.lines(0.0):
+            got = self.lines(0.0)
+            for i, line in enumerate(got):
                 msg = p.parse_line(line)
                 if isinstance(msg, p.Reply):
+                    self.backlog = got[i + 1 :] + self.backlog  # what came after it is the caller's to read
                     return msg
                 if isinstance(msg, Sample):
                     self.samples.append(msg)
