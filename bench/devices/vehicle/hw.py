@@ -30,7 +30,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
-from collections.abc import AsyncIterator, Callable, Sequence
+from collections.abc import AsyncIterator, Awaitable, Callable, Sequence
 from contextlib import AbstractAsyncContextManager, aclosing, nullcontext
 from types import TracebackType
 from typing import Any, Literal
@@ -241,28 +241,29 @@ class VehicleLink:
 
     async def emergency_stop(self) -> None:
         """Cut the motors now (forced disarm, also in the air). Tries three times; never waits long."""
-        async with self._recorded("kill"):
-            for _ in range(3):
-                try:
-                    async with asyncio.timeout(2.0):
-                        await self.action.kill()
-                    return
-                except (TimeoutError, MavsdkError):
-                    continue
-            raise VehicleCommandFailed("emergency stop: the autopilot did not acknowledge the kill command")
+        await self._stop_motors(
+            "kill", self.action.kill, "emergency stop: the autopilot did not acknowledge the kill command"
+        )
 
     async def terminate(self) -> None:
         """Flight termination (MAVSDK ``terminate``: MAV_CMD_DO_FLIGHTTERMINATION, param1 1): the motors
         stop, latched until the autopilot reboots. Tries three times; never waits long."""
-        async with self._recorded("terminate"):
+        await self._stop_motors(
+            "terminate", self.action.terminate, "flight termination: the autopilot did not acknowledge it"
+        )
+
+    async def _stop_motors(self, name: str, call: Callable[[], Awaitable[object]], unanswered: str) -> None:
+        """``call`` recorded as ``name``, up to three tries of 2 s each; :class:`VehicleCommandFailed`
+        saying ``unanswered`` when none is acknowledged."""
+        async with self._recorded(name):
             for _ in range(3):
                 try:
                     async with asyncio.timeout(2.0):
-                        await self.action.terminate()
+                        await call()
                     return
                 except (TimeoutError, MavsdkError):
                     continue
-            raise VehicleCommandFailed("flight termination: the autopilot did not acknowledge it")
+            raise VehicleCommandFailed(unanswered)
 
     async def takeoff(self, alt_m: float | None = None, *, tolerance_m: float = 0.2, timeout_s: float = 30.0) -> None:
         """Take off (to ``alt_m`` above home, else MIS_TAKEOFF_ALT) and wait until there."""
