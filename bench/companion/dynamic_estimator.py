@@ -45,6 +45,7 @@ import numpy as np
 from bench.companion.estimator import WindowEstimate, bounds_notes
 from bench.companion.samples import ArmsSample
 from bench.devices.vehicle.flight_sample import FlightSample
+from bench.model.control import Mat3, rate_control_torque_n_m
 from bench.model.dynamic_estimation import (
     BalanceFit,
     BalanceSamples,
@@ -111,7 +112,7 @@ class _RowMasses(NamedTuple):
     """Eq (13) at one row's arms with the prior payload, as floats."""
 
     cog_body_m: tuple[float, float, float]
-    inertia_kg_m2: tuple[tuple[float, ...], ...]
+    inertia_kg_m2: Mat3
     #: m c_d(theta) x and y of the drone alone, times the whole vehicle's mass, kg m
     own_moment_kg_m: tuple[float, float]
 
@@ -323,7 +324,9 @@ class DynamicEstimator:
             own = float(self.spec.total_mass_kg)
             d = drone.cog_body_m[0].tolist()
             self._masses_key = key
-            self._masses = _RowMasses((c[0], c[1], c[2]), tuple(tuple(r) for r in j), (own * d[0], own * d[1]))
+            (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = j
+            inertia = ((j00, j01, j02), (j10, j11, j12), (j20, j21, j22))
+            self._masses = _RowMasses((c[0], c[1], c[2]), inertia, (own * d[0], own * d[1]))
         return self._masses
 
     def _innovation(self, row: _Row, fit: BalanceFit) -> tuple[float, float]:
@@ -334,7 +337,6 @@ class DynamicEstimator:
         """
         ms = self._row_masses(row)
         cx, cy, cz = ms.cog_body_m
-        (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = ms.inertia_kg_m2
         wx, wy, wz = row.rates
         ax, ay, az = row.ang_acc
         # a_cog - a_o in the body: alpha x c + w x (w x c)
@@ -345,10 +347,7 @@ class DynamicEstimator:
         n0, n1, n2 = row.down_row
         s = self.spec.gravity_m_s2 - row.acc_down_m_s2 - (n0 * rx + n1 * ry + n2 * rz)
         y = row.vertical_thrust_n - self.gates.drag_n_s_m * row.vel_down_m_s
-        # tau = J alpha + w x J w
-        hx, hy, hz = j00 * wx + j01 * wy + j02 * wz, j10 * wx + j11 * wy + j12 * wz, j20 * wx + j21 * wy + j22 * wz
-        tx = j00 * ax + j01 * ay + j02 * az + wy * hz - wz * hy
-        ty = j10 * ax + j11 * ay + j12 * az + wz * hx - wx * hz
+        tx, ty, _tz = rate_control_torque_n_m(ms.inertia_kg_m2, row.rates, row.ang_acc)  # J alpha + w x J w
         m = fit.mass_kg
         sx, sy = float(fit.first_moment_kg_m[0]), float(fit.first_moment_kg_m[1])
         u = row.thrust_n / m

@@ -30,7 +30,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from bench.model.control import Mat3, Quat, Vec3, quat_rotate, rotation_matrix
+from bench.model.control import Mat3, Quat, Vec3, quat_integrate, quat_rotate, rotation_matrix
 from bench.model.mass import MassProperties
 
 #: landing-gear feet relative to the body centre (m, body FRD): 0.2 m square, 0.1 m below
@@ -275,21 +275,9 @@ class RigidBody:
         self.vel_cog_ned_m_s = (vx, vy, vz)
         self.pos_cog_ned_m = (px + vx * dt, py + vy * dt, pz + vz * dt)
         self.rates_body_rad_s = (wx, wy, wz)
-        # quat_integrate(q, w, dt) written out (the same operations): q (x) exp(w dt / 2), renormalised
-        rate = math.sqrt(wx * wx + wy * wy + wz * wz)
-        half = 0.5 * rate * dt
-        if half >= 1e-12:
-            c = math.cos(half)
-            k = math.sin(half) / rate
-            ex, ey, ez = wx * k, wy * k, wz * k
-            w_ = qw * c - qx * ex - qy * ey - qz * ez
-            x_ = qw * ex + qx * c + qy * ez - qz * ey
-            y_ = qw * ey - qx * ez + qy * c + qz * ex
-            z_ = qw * ez + qx * ey - qy * ex + qz * c
-            n = 1.0 / math.sqrt(w_ * w_ + x_ * x_ + y_ * y_ + z_ * z_)
-            qx, qy = x_ * n, y_ * n
-            self.q_wxyz = (w_ * n, qx, qy, z_ * n)
-        if 1.0 - 2.0 * (qx * qx + qy * qy) < _COS_CRASH_TILT:
+        q = quat_integrate(self.q_wxyz, (wx, wy, wz), dt)
+        self.q_wxyz = q
+        if 1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2]) < _COS_CRASH_TILT:
             self.crashed = f"tilt beyond {math.degrees(CRASH_TILT_RAD):.0f} deg"
 
     def _contact(self) -> tuple[float, float, float, float, float, float]:

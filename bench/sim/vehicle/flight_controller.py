@@ -41,6 +41,7 @@ from bench.model.control import (
     desired_attitude,
     desired_force_ned_n,
     limit_tilt,
+    rate_control_torque_n_m,
     rate_setpoint_rad_s,
 )
 from bench.model.geometry import X_CONFIG_RAD, rotor_positions_body_m
@@ -463,13 +464,6 @@ class FlightController:
         kp, kd = g.rate_kp_1_s, g.rate_kd
         ax, ay, az = kp[0] * ex + ri[0] + kd[0] * dx, kp[1] * ey + ri[1] + kd[1] * dy, kp[2] * ez + ri[2] + kd[2] * dz
         model = self._model
-        # eq (21): rate_control_torque_n_m(J, w, alpha) written out (the same operations)
-        (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = model.inertia_kg_m2
-        hx = j00 * wx + j01 * wy + j02 * wz  # J w
-        hy = j10 * wx + j11 * wy + j12 * wz
-        hz = j20 * wx + j21 * wy + j22 * wz
-        tx = j00 * ax + j01 * ay + j02 * az + wy * hz - wz * hy
-        ty = j10 * ax + j11 * ay + j12 * az + wz * hx - wx * hz
-        tz = j20 * ax + j21 * ay + j22 * az + wx * hy - wy * hx
+        tx, ty, tz = rate_control_torque_n_m(model.inertia_kg_m2, rates_meas, (ax, ay, az))  # eq (21)
         self.torque_des_n_m = (tx, ty, tz)
         return allocate_saturated_rows(model.a_inv_rows, [self.thrust_n, tx, ty, tz], 0.0, self._f_max_n)  # eq (22)
