@@ -181,14 +181,7 @@ _SAME = {"MQ_MASS": 0.005, "MQ_COG": 0.0005, "MQ_J": 2e-5, "MQ_ARM": 0.2}
 
 
 def _tolerance(name: str) -> float:
-    tol = _TOLERANCES.get(name)
-    if tol is None:
-        tol = _TOLERANCES[name] = next(v for k, v in _SAME.items() if name.startswith(k))
-    return tol
-
-
-#: _tolerance by full name, filled as names come
-_TOLERANCES: dict[str, float] = {}
+    return next(v for k, v in _SAME.items() if name.startswith(k))
 
 
 class Companion:
