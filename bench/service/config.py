@@ -27,7 +27,8 @@ class ServiceConfig:
     arms_url: str | None = None
     #: the ``replay`` backend's stand recording
     replay_recording: Path | None = None
-    #: trial jobs streamed to Rerun at once (``"live": true``, :mod:`bench.service.rerun_live`); 0: none
+    #: trial jobs streamed to Rerun at once (``"live": true``, :mod:`bench.service.rerun_live`); 0: none.
+    #: One: the bench has one vehicle, and each view is a Rerun server process
     live_jobs: int = 1
 
     @property

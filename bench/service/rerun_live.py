@@ -8,7 +8,8 @@ with the view's servers owned by the job:
   server, keeping up to 1 GiB for a page that opens late) and a thread that decodes and converts
   every message the flight records, in the service's interpreter beside the simulated autopilot and
   the event loop that answers the e-stop. That is not free, so a job streams only when asked, and
-  at most :attr:`LiveViews.most` at once (``bench serve --live-jobs``, default :data:`LIVE_JOBS`:
+  at most :attr:`LiveViews.most` at once (``bench serve --live-jobs``, default
+  :attr:`~bench.service.config.ServiceConfig.live_jobs`:
   the bench has one vehicle); one more is a 503 naming ``live`` before any job exists.
 * **Loopback only, always.** Rerun's servers have no authentication: both listen on 127.0.0.1 on
   ports free when the job starts, whatever ``--host`` the service has. Beyond loopback the
@@ -38,8 +39,6 @@ from bench.service.problems import HTTPProblem
 
 log = logging.getLogger(__name__)
 
-#: live jobs at once by default: the bench has one vehicle, and a view is a Rerun server process
-LIVE_JOBS = 1
 #: where Rerun's servers listen, whatever the service's own host
 LIVE_HOST = "127.0.0.1"
 RETRY_AFTER_S = 10
