@@ -223,7 +223,7 @@ def serve_web(
 
     with tempfile.TemporaryDirectory(prefix="bench-web-") as tmp:
         rrd = save_rrd(replay, Path(tmp) / "replay.rrd")
-        grpc_port = _free_port()
+        grpc_port = free_tcp_port()
         log = Path(tmp) / "rerun.log"
         cmd = [sys.executable, "-m", "rerun", "--serve-web", "--bind", host, "--port", str(grpc_port)]
         cmd += ["--web-viewer-port", str(web_port), str(rrd)]
@@ -276,7 +276,7 @@ def _listening(host: str, port: int) -> bool:
         return False
 
 
-def _free_port() -> int:
+def free_tcp_port() -> int:
     """A TCP port free on localhost now (the OS's pick)."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -49,7 +49,7 @@ from bench.dashboards import layout as L
 from bench.dashboards import style
 from bench.dashboards.blueprints import BLUEPRINTS
 from bench.dashboards.columns import Columns, Conversion, Item, Static, send
-from bench.dashboards.convert import DISCONNECT_TIMEOUT_S, _free_port, new_stream
+from bench.dashboards.convert import DISCONNECT_TIMEOUT_S, free_tcp_port, new_stream
 from bench.dashboards.flight import TOPICS, convert_flight
 from bench.dashboards.layout import LIVE_MODES
 from bench.dashboards.run_loader import Run, live_run
@@ -186,7 +186,7 @@ class LiveView:
                 os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
             ):
                 raise UserError("no display for the native viewer here: use --live web (a browser)", field="live")
-            port = _free_port()  # the native viewer, left open after the flight; its server on loopback
+            port = free_tcp_port()  # the native viewer, left open after the flight; its server on loopback
             self._start_rerun(["--bind", "127.0.0.1", "--port", str(port), "--hide-welcome-screen"], [port], keep=True)
             grpc_url = f"rerun+http://127.0.0.1:{port}/proxy"
             self._stream.set_sinks(rr.GrpcSink(grpc_url), *files, default_blueprint=blueprint)
@@ -210,7 +210,7 @@ class LiveView:
                 raise UserError(
                     f"cannot serve the web viewer on port {self.web_port}: {exc.strerror}", field="live"
                 ) from exc
-        grpc_port = _free_port()
+        grpc_port = free_tcp_port()
         args = ["--serve-web", "--bind", "127.0.0.1", "--port", str(grpc_port), "--web-viewer-port", str(self.web_port)]
         self._start_rerun([*args, "--server-memory-limit", SERVER_MEMORY_LIMIT], [grpc_port, self.web_port])
         return f"rerun+http://127.0.0.1:{grpc_port}/proxy"

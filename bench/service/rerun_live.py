@@ -60,13 +60,6 @@ class TooManyLive(HTTPProblem):
         super().__init__(503, text, "live", {"Retry-After": str(RETRY_AFTER_S)})
 
 
-def free_port() -> int:
-    """A TCP port free on 127.0.0.1 now (the OS's pick)."""
-    with socket.socket() as s:
-        s.bind((LIVE_HOST, 0))
-        return int(s.getsockname()[1])
-
-
 @dataclass
 class Reservation:
     """One of the service's live views, held from the request until the job's view is closed."""
@@ -128,11 +121,12 @@ class JobLiveView:
     """One job's view: opened on the job's thread, closed when its flight is over."""
 
     def __init__(self, views: LiveViews, reservation: Reservation, job_id: int) -> None:
+        from bench.dashboards.convert import free_tcp_port  # on 127.0.0.1 (LIVE_HOST)
         from bench.dashboards.live import LiveView
 
         self.views, self.reservation, self.job_id = views, reservation, job_id
         reservation.job_id = job_id
-        self.web_port = free_port()
+        self.web_port = free_tcp_port()
         self.view = LiveView("web", web_port=self.web_port, echo=lambda line: log.warning("job %s: %s", job_id, line))
         self.shown: dict[str, Any] | None = None
 
