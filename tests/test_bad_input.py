@@ -46,6 +46,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from bench.cli import app, main
+from tests.ports import quiet_port
 
 REPO = Path(__file__).resolve().parents[1]
 RECORDINGS = REPO / "recordings"
@@ -218,12 +219,10 @@ def bad(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def ports() -> Iterator[dict[str, object]]:
-    """A UDP port in use, a TCP port nobody listens on, and a pty nobody answers on."""
+    """A UDP port in use, a port nobody listens or sends on, and a pty nobody answers on."""
     busy = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     busy.bind(("127.0.0.1", 0))
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        closed = s.getsockname()[1]
+    closed = quiet_port()
     master, slave = os.openpty()
     try:
         yield {"busy": busy.getsockname()[1], "closed": closed, "pty": os.ttyname(slave)}

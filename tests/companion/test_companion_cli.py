@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from bench.devices.uri import free_udp_port
+from tests.ports import quiet_port
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
@@ -35,7 +35,7 @@ def test_bad_input_is_one_line_and_exit_2(args, message):
 
 
 def test_no_flight_controller_is_one_line_and_exit_2():
-    port = free_udp_port()
+    port = quiet_port()
     run = _run("--vehicle", f"udpin://127.0.0.1:{port}", "--mode", "fixed", "--timeout", "1")
     assert run.returncode == 2
     assert run.stderr.strip().splitlines() == [f"error: no autopilot heartbeat on udpin://127.0.0.1:{port} within 1 s"]
