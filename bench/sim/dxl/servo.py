@@ -9,6 +9,8 @@ torque off, as on the real servo.
 from __future__ import annotations
 
 import math
+import struct
+from itertools import pairwise
 
 from bench.devices.arms.calibration import RAD_PER_TICK
 from bench.sim.dxl.control_table import (
@@ -35,6 +37,45 @@ AMBIENT_C = 25.0
 THERMAL_RISE_C_PER_A2 = 15.0
 THERMAL_TIME_CONSTANT_S = 60.0
 _SUBSTEP_S = 0.001
+
+
+_FORMAT = {(1, False): "B", (2, False): "H", (4, False): "I", (1, True): "b", (2, True): "h", (4, True): "i"}
+
+
+class _Field:
+    """One item's little-endian struct, address and range (what ``get`` and ``_set`` need, looked up once)."""
+
+    __slots__ = ("address", "hi", "lo", "pack_into", "unpack_from")
+
+    def __init__(self, item: Item) -> None:
+        packer = struct.Struct("<" + _FORMAT[item.size, item.signed])
+        bits = 8 * item.size
+        self.address = item.address
+        self.lo, self.hi = (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if item.signed else (0, (1 << bits) - 1)
+        self.unpack_from, self.pack_into = packer.unpack_from, packer.pack_into
+
+
+_FIELDS = {name: _Field(item) for name, item in CONTROL_TABLE.items()}
+
+#: the present-value block the servo rewrites on every advance: addresses 120-146, in address order
+_PRESENT = (
+    "realtime_tick",
+    "moving",
+    "moving_status",
+    "present_pwm",
+    "present_current",
+    "present_velocity",
+    "present_position",
+    "velocity_trajectory",
+    "position_trajectory",
+    "present_input_voltage",
+    "present_temperature",
+)
+_PRESENT_BLOCK = struct.Struct("<" + "".join(_FORMAT[CONTROL_TABLE[n].size, CONTROL_TABLE[n].signed] for n in _PRESENT))
+_PRESENT_AT = CONTROL_TABLE[_PRESENT[0]].address
+if any(CONTROL_TABLE[a].address + CONTROL_TABLE[a].size != CONTROL_TABLE[b].address for a, b in pairwise(_PRESENT)):
+    raise RuntimeError("the present-value items are not contiguous: one pack cannot write them")
+_PRESENT_RANGES = tuple((_FIELDS[n].lo, _FIELDS[n].hi) for n in _PRESENT)
 
 
 def _ticks_per_s(velocity_units: int) -> float:
@@ -66,16 +107,14 @@ class SimServo:
     # --- the control table --------------------------------------------------------------
     def get(self, name: str) -> int:
         """Current value of item ``name``."""
-        item = CONTROL_TABLE[name]
-        return int.from_bytes(self.mem[item.address : item.address + item.size], "little", signed=item.signed)
+        field = _FIELDS[name]
+        value: int = field.unpack_from(self.mem, field.address)[0]
+        return value
 
     def _set(self, name: str, value: int) -> None:
-        item = CONTROL_TABLE[name]
-        if item.signed:
-            value = max(-(1 << (8 * item.size - 1)), min((1 << (8 * item.size - 1)) - 1, value))
-        else:
-            value = max(0, min((1 << (8 * item.size)) - 1, value))
-        self.mem[item.address : item.address + item.size] = value.to_bytes(item.size, "little", signed=item.signed)
+        """Write item ``name``, saturated to what its bytes can hold."""
+        field = _FIELDS[name]
+        field.pack_into(self.mem, field.address, max(field.lo, min(field.hi, value)))
 
     def _defaults(self, eeprom: bool) -> None:
         for name, item in CONTROL_TABLE.items():
@@ -214,18 +253,24 @@ class SimServo:
             self.mem[64] = 0
 
     def _refresh(self, now_s: float) -> None:
-        """Write the present-value items from the model state."""
+        """Write the present-value items (addresses 120-146, one pack) from the model state."""
         vel_units = round(self.vel_ticks_s * 60.0 / 4096.0 / RPM_PER_VELOCITY_UNIT)
-        self._set("present_position", round(self.pos_ticks))
-        self._set("position_trajectory", round(self.pos_ticks))
-        self._set("present_velocity", vel_units)
-        self._set("velocity_trajectory", vel_units)
-        self._set("present_current", round(self.current_a / AMPS_PER_CURRENT_UNIT))
-        self._set("present_pwm", round(885 * self.current_a / 2.3))
-        self._set("present_input_voltage", round(self.input_voltage_v * 10))
-        self._set("present_temperature", round(self.temperature_c))
-        self._set("realtime_tick", int(now_s * 1000) % 32768)
+        position = round(self.pos_ticks)
         in_position = abs(self.get("goal_position") - self.pos_ticks) <= 1.0
         moving = self.vel_ticks_s != 0.0 or (self.mem[64] == 1 and not in_position)
-        self.mem[122] = 1 if moving else 0
-        self.mem[123] = (1 if in_position else 0) | (2 if moving else 0) | 0x30
+        values = (  # in _PRESENT's order
+            int(now_s * 1000) % 32768,
+            1 if moving else 0,
+            (1 if in_position else 0) | (2 if moving else 0) | 0x30,
+            round(885 * self.current_a / 2.3),
+            round(self.current_a / AMPS_PER_CURRENT_UNIT),
+            vel_units,
+            position,
+            vel_units,
+            position,
+            round(self.input_voltage_v * 10),
+            round(self.temperature_c),
+        )
+        _PRESENT_BLOCK.pack_into(
+            self.mem, _PRESENT_AT, *(max(lo, min(hi, v)) for v, (lo, hi) in zip(values, _PRESENT_RANGES, strict=True))
+        )
