@@ -271,6 +271,8 @@ class SimServo:
             round(self.input_voltage_v * 10),
             round(self.temperature_c),
         )
-        _PRESENT_BLOCK.pack_into(
-            self.mem, _PRESENT_AT, *(max(lo, min(hi, v)) for v, (lo, hi) in zip(values, _PRESENT_RANGES, strict=True))
-        )
+        try:
+            _PRESENT_BLOCK.pack_into(self.mem, _PRESENT_AT, *values)
+        except struct.error:  # a value beyond its item's bytes: saturated, as _set does
+            saturated = (max(lo, min(hi, v)) for v, (lo, hi) in zip(values, _PRESENT_RANGES, strict=True))
+            _PRESENT_BLOCK.pack_into(self.mem, _PRESENT_AT, *saturated)
