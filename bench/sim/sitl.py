@@ -138,6 +138,7 @@ class Sitl:
         fds = self.server.fileno_list()
         t0 = self._clock()
         stats = self.stats
+        readable: list[int] | None = None  # the first service reads every endpoint
         while not self._stop.is_set():
             now = self._clock()
             due = int((now - t0) / wall_per_step) - stats.steps
@@ -149,12 +150,12 @@ class Sitl:
                     stats.late_iterations += 1
                     stats.max_lag_s = max(stats.max_lag_s, (due - n) * wall_per_step)
             stats.iterations += 1
-            self.server.service()
+            self.server.service(readable)
             for device in self.devices:
                 device.poll(self.vehicle)
             wait_s = t0 + (stats.steps + per_wake) * wall_per_step - self._clock()
-            if wait_s > 0:
-                select.select(fds, [], [], wait_s)
+            # a datagram that arrived since is found by this select, which then returns at once
+            readable, _, _ = select.select(fds, [], [], max(wait_s, 0.0))
         return stats
 
     # --- in a thread (tests, embedding) ----------------------------------------------------

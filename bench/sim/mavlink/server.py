@@ -21,7 +21,7 @@ import logging
 import math
 import time
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -173,11 +173,18 @@ class MavlinkServer:
             self._state = self.vehicle.state
         return self._state
 
-    def service(self) -> None:
-        """Handle all received frames, then send everything that is due. Never raises on input."""
+    def service(self, readable: Collection[int] | None = None) -> None:
+        """Handle all received frames, then send everything that is due. Never raises on input.
+
+        ``readable``: the descriptors a ``select`` on :meth:`fileno_list` found readable; the
+        others are not read (a read of an empty socket is a system call that finds nothing).
+        None reads every endpoint.
+        """
         self._state = None
         handled = False
         for link in self._links:
+            if readable is not None and link.endpoint.fileno() not in readable:
+                continue
             for msg in link.endpoint.receive():
                 handler = self._dispatch.get(msg.get_type())
                 if handler is None:
