@@ -15,6 +15,7 @@ from bench.devices.uri import free_udp_port
 from bench.devices.vehicle import param_codec
 from bench.devices.vehicle.params_file import ParamEntry, read_params, write_params
 from bench.sim.mavlink.param_table import FIRMWARE_PARAMS
+from tests.ports import quiet_port
 
 BENCH = [sys.executable, "-m", "bench.cli"]
 
@@ -170,7 +171,7 @@ def test_params_errors_are_one_line_and_exit_2(bench, tmp_path):
         "pull",
         str(tmp_path / "x.params"),
         "--connect",
-        f"udpin://127.0.0.1:{free_udp_port()}",
+        f"udpin://127.0.0.1:{quiet_port()}",
         "--timeout",
         "1",
     )
