@@ -31,6 +31,7 @@ from bench.devices.vehicle.params_file import ParamEntry
 from bench.errors import DeviceTimeout
 from bench.sim.sitl import Sitl
 from tests.devices.vehicle.conftest import FrameLog, simulated_autopilot
+from tests.ports import quiet_port
 
 #: not a GCS (no failsafe bookkeeping in the sim), not the autopilot's system
 ME = Identity(system=250, component=190, mav_type=0)
@@ -129,7 +130,7 @@ def test_no_autopilot_is_a_quick_timeout_and_other_components_do_not_count():
     assert time.monotonic() - t0 < 1.5
     t1 = time.monotonic()
     with pytest.raises(DeviceTimeout, match=r"^no autopilot heartbeat on .* within 0\.3 s$"):
-        MavlinkSession.open(f"udpin://127.0.0.1:{free_udp_port()}", ME, timeout_s=0.3)
+        MavlinkSession.open(f"udpin://127.0.0.1:{quiet_port()}", ME, timeout_s=0.3)
     assert time.monotonic() - t1 < 1.0
 
 
