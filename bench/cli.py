@@ -13,6 +13,7 @@ holds this.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import sys
 from pathlib import Path
@@ -83,6 +84,20 @@ for _name in COMMAND_MODULES:
     importlib.import_module(_name).register(app)
 
 
+@functools.cache
+def _command() -> typer.core.TyperGroup:
+    """``app`` as the click command it runs, built once per process.
+
+    Typer builds it again on every call of ``app(...)``, reading every command's signature and
+    evaluating its type hints: about 80 ms for the bench's 40-odd commands, which a process that
+    runs several commands (the service's tests, the bad-input suite) paid each time. The command
+    holds no state of a run: click makes a new context for each.
+    """
+    command = typer.main.get_command(app)
+    assert isinstance(command, typer.core.TyperGroup)
+    return command
+
+
 def main(argv: list[str] | None = None) -> None:
     """Console-script entry point (``argv``: the arguments, default ``sys.argv[1:]``).
 
@@ -96,7 +111,7 @@ def main(argv: list[str] | None = None) -> None:
     try:
         # not standalone: click's own usage errors come back here, to be printed on one line
         args = with_bare_live(sys.argv[1:] if argv is None else argv)
-        status = app(args=args, prog_name="bench", standalone_mode=False)
+        status = _command().main(args=args, prog_name="bench", standalone_mode=False)
     except UserError as exc:
         _fail(str(exc))
     except _ClickException as exc:
