@@ -148,40 +148,42 @@ def test_a_damaged_history_is_refused_in_one_line_or_kept_aside(tmp_path: Path, 
 def test_parameter_requests_hold_the_vehicle_against_each_other_and_a_trial(service: Service) -> None:
     """Six pushes at once: one holds the vehicle, five get 409, and so does a trial asked meanwhile.
 
-    The trial is asked once a 409 naming the push is back (the winner holds the vehicle then) and
-    before the winner has answered; a round where the winner ended first proves nothing and is flown
-    again (a push takes far longer than a 409)."""
+    The trial is asked once a 409 naming the push is back (the winner holds the vehicle then). A
+    round proves something only if the winner's answer came back after the trial's: one where the
+    winner answered before or while the trial was asked is flown again (a push takes far longer
+    than a 409)."""
     for _round in range(3):
-        answers: list[httpx.Response] = []
+        answers: list[tuple[httpx.Response, float]] = []  # each push's answer and when it came back
         go = threading.Barrier(6)
 
-        def push(answers: list[httpx.Response] = answers, go: threading.Barrier = go) -> None:
+        def push(answers: list[tuple[httpx.Response, float]] = answers, go: threading.Barrier = go) -> None:
             go.wait()
             with service.client() as c:
-                answers.append(c.post("/api/params/push", headers=service.auth))
+                answer = c.post("/api/params/push", headers=service.auth)
+                answers.append((answer, time.monotonic()))
 
         pushes = [threading.Thread(target=push) for _ in range(6)]
         for t in pushes:
             t.start()
         deadline = time.monotonic() + 30.0
-        while not any(a.status_code == 409 for a in answers) and time.monotonic() < deadline:
+        while not any(a.status_code == 409 for a, _t in answers) and time.monotonic() < deadline:
             time.sleep(0.005)
-        winner_done = any(a.status_code == 200 for a in answers)
         with service.client() as c:
             trial = c.post("/api/trials", json={"kind": "hover", "flight": {"hover_s": 5}}, headers=service.auth)
-            if trial.status_code == 202:  # the defect: a flight beside the pushes; stop it before failing
+            trial_back = time.monotonic()
+            if trial.status_code == 202:  # a flight beside the pushes (the defect, unless the winner ended first)
                 c.post("/api/estop")
                 service.wait_job(trial.json()["id"])
         for t in pushes:
             t.join(60)
-        if winner_done:
+        if any(a.status_code == 200 and back <= trial_back for a, back in answers):  # the winner ended first
             continue
-        codes = sorted(a.status_code for a in answers)
+        codes = sorted(a.status_code for a, _t in answers)
         assert trial.status_code == 409 and trial.json()["field"] == "device", trial.text
-        assert codes == [200, 409, 409, 409, 409, 409], [a.text for a in answers]
-        assert all("parameter push" in a.json()["detail"] for a in answers if a.status_code == 409)
+        assert codes == [200, 409, 409, 409, 409, 409], [a.text for a, _t in answers]
+        assert all("parameter push" in a.json()["detail"] for a, _t in answers if a.status_code == 409)
         return
-    pytest.fail("in 3 rounds the winning push ended before the trial could be asked beside it")
+    pytest.fail("in 3 rounds the winning push answered before the trial was answered beside it")
 
 
 def test_a_pulled_parameter_file_never_takes_an_existing_name(service: Service) -> None:
