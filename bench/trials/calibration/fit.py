@@ -19,7 +19,6 @@ import warnings
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy import optimize, stats
 
 from bench.errors import CalibrationError
 
@@ -106,7 +105,16 @@ def _r2(p: np.ndarray, residuals: np.ndarray) -> float:
     return 1.0 - float(np.sum(residuals**2)) / ss_tot if ss_tot > 0 else float("nan")
 
 
+def _student_t_975(dof: int) -> float:
+    """The two-sided 95 % quantile of Student's t with ``dof`` degrees of freedom."""
+    from scipy import stats  # here, not at the top: scipy.stats is ~1 s of import for every replay
+
+    return float(stats.t.ppf(0.975, dof))
+
+
 def _exponent_fit(f: np.ndarray, p: np.ndarray, gamma: float) -> ExponentFit | None:
+    from scipy import optimize
+
     n = f.size
     try:
         with warnings.catch_warnings():
@@ -116,7 +124,7 @@ def _exponent_fit(f: np.ndarray, p: np.ndarray, gamma: float) -> ExponentFit | N
         return None
     a, b = (float(v) for v in popt)
     se = np.sqrt(np.diag(pcov)) if np.all(np.isfinite(pcov)) else np.array([math.nan, math.nan])
-    t = float(stats.t.ppf(0.975, n - 2)) if n > 2 else math.nan
+    t = _student_t_975(n - 2) if n > 2 else math.nan
     return ExponentFit(
         a, b, float(se[0]), float(se[1]), (b - t * float(se[1]), b + t * float(se[1])), _r2(p, p - a * np.power(f, b))
     )
@@ -182,7 +190,7 @@ def _fit_power_law(
     ss_res = float(np.sum(residuals**2))
     s2 = ss_res / (n - 1)
     se = math.sqrt(s2 / sxx) if s2 / sxx >= 0 else math.nan
-    t = float(stats.t.ppf(0.975, n - 1))
+    t = _student_t_975(n - 1)
     return PowerLawFit(
         gamma_w_per_n1_5=gamma,
         gamma_se=se,
