@@ -52,16 +52,32 @@ def wait_pin(board: AvrStand, width_us: float, after_s: float, timeout_s: float 
     raise AssertionError(f"no {width_us} us pulse after {after_s:.4f} s: {board.esc_log[-5:]}")
 
 
+def ask_timed(link: Link, board: AvrStand, name: str, *args: object) -> tuple[p.Reply, float]:
+    """The reply to the command and the emulated time its line reached the UART.
+
+    The harness reports that time on its own channel, which may be read after the reply has come
+    back over the pty: the time is waited for, not read as whatever line came last."""
+    n = len(board.line_times_s)
+    reply = link.ask(name, *args)
+    deadline = time.monotonic() + 5.0
+    while len(board.line_times_s) <= n:
+        assert time.monotonic() < deadline, f"the harness never reported the line of {name}"
+        time.sleep(0.001)
+    return reply, board.line_times_s[n]
+
+
 def spin(link: Link, board: AvrStand, throttle_us: int) -> float:
-    assert link.ask("THR", throttle_us).ok
-    return wait_pin(board, throttle_us, board.line_times_s[-1])
+    reply, asked_s = ask_timed(link, board, "THR", throttle_us)
+    assert reply.ok
+    return wait_pin(board, throttle_us, asked_s)
 
 
 def test_a_silent_host_is_cut_by_the_watchdog_within_one_period(link: Link, board: AvrStand) -> None:
     period_s = 0.2
     assert link.ask("WDT", round(period_s * 1000)).ok
-    spin(link, board, 1400)
-    last_command_s = board.line_times_s[-1]
+    reply, last_command_s = ask_timed(link, board, "THR", 1400)
+    assert reply.ok
+    wait_pin(board, 1400, last_command_s)
     heard = link.lines(3 * period_s)  # the host hangs
     cut_s = wait_pin(board, 1000, last_command_s)
     FIGURES["watchdog fall after the last command, s (period 0.2)"] = cut_s - last_command_s
@@ -72,8 +88,8 @@ def test_a_silent_host_is_cut_by_the_watchdog_within_one_period(link: Link, boar
 
 def test_estop_drops_the_pulse_at_once(link: Link, board: AvrStand) -> None:
     spin(link, board, 1500)
-    assert link.ask("ESTOP").ok
-    estop_s = board.line_times_s[-1]
+    reply, estop_s = ask_timed(link, board, "ESTOP")
+    assert reply.ok
     cut_s = wait_pin(board, 1000, estop_s)
     FIGURES["ESTOP to the first 1000 us pulse, s"] = cut_s - estop_s
     # the very next frame once the line is in: 9 bytes at 1 Mbaud and at most one 1 ms tick's work
@@ -100,8 +116,8 @@ def test_a_limit_cuts_within_one_sample_and_latches_until_clr(
         link.lines(0.05)
     assert link.ask("LIM", limit, value).ok
     assert link.ask("STREAM", RATE_HZ).ok
-    assert link.ask("THR", throttle_us).ok
-    start_s = board.line_times_s[-1]
+    reply, start_s = ask_timed(link, board, "THR", throttle_us)
+    assert reply.ok
     samples = list(link.samples)
     deadline = time.monotonic() + 5.0
     while not any(s.flags & p.FLAG_FAULT for s in samples):  # the stand latched its limit
@@ -143,8 +159,8 @@ def _zero(reading: str) -> float:
 def test_thr_beyond_thr_max_never_reaches_the_pin(link: Link, board: AvrStand) -> None:
     assert link.ask("LIM", "THR_MAX", "1500").ok
     spin(link, board, 1450)
-    assert link.ask("THR", 1600).code == p.ERR_RANGE
-    asked_s = board.line_times_s[-1]
+    reply, asked_s = ask_timed(link, board, "THR", 1600)
+    assert reply.code == p.ERR_RANGE
     link.lines(0.05)
     assert all(w <= 1500 for t, w in board.esc_log if t >= asked_s)
     assert board.esc_width_at(board.sim_time_s) == 1450
