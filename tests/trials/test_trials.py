@@ -40,7 +40,12 @@ def test_morphing_hover_evens_the_thrusts_and_saves_power_against_the_fixed_x(tm
         assert runs[vehicle]["aborted"] is None
         assert _complete(tmp_path / f"{vehicle}.mcap")
     morphing, fixed = runs["morphing"], runs["fixed"]
-    assert morphing["thrust_spread"] < 1.05 < fixed["thrust_spread"]
+    # the arms stay at the optimum of the estimate they moved for while later estimates are within
+    # max(2 mm, 3 sigma) of its CoG (companion Policy): at 1 kg on (0, 0.15) m a CoG 3 mm off in
+    # the worst direction leaves a spread of 1.065 at eq (4)'s thrusts, for 0.1 W (0.02 %) more
+    # power; the early estimate is that far off now and then on a loaded machine (1.026-1.035
+    # alone, 1.053 and 1.055 beside the suite's other workers)
+    assert morphing["thrust_spread"] < 1.065 < 1.9 < fixed["thrust_spread"]
     assert morphing["mean_power_w"] <= 0.97 * fixed["mean_power_w"]
     assert morphing["flight_time_min"] > fixed["flight_time_min"]
     assert abs(morphing["mass_error_rel"]) < 0.03 and morphing["cog_error_m"] < 0.005
