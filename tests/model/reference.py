@@ -21,8 +21,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
-from scipy.optimize import minimize
 
 from bench.model.metrics import evaluate
 from bench.model.vehicle import Payload, VehicleSpec
@@ -75,6 +73,8 @@ class _Model:
 
 
 def _slsqp(model: _Model, x0: np.ndarray, stage: str, p_ref: float, cap: float | None) -> np.ndarray:
+    from scipy.optimize import minimize  # here: scipy is a second of every worker's collection
+
     lo, hi = model.spec.theta_bounds_rad
     bounds = [(lo, hi)] * 4
     cons = [
@@ -138,6 +138,8 @@ def _pad(jac: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 def _starts(score: np.ndarray, pts: np.ndarray, n: int, k: int) -> list[np.ndarray]:
     """The best k grid-local minima of ``score`` (inf = excluded), then the best points overall."""
+    from scipy import ndimage  # here: scipy is a second of every worker's collection
+
     grid = score.reshape((n,) * 4)
     low = ndimage.minimum_filter(grid, size=3, mode="constant", cval=np.inf)
     local = np.flatnonzero(np.isfinite(grid) & (grid <= low))

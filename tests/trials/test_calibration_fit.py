@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy import stats
 
 from bench.errors import CalibrationError
 from bench.trials.calibration.fit import fit_power_law
@@ -30,6 +29,8 @@ def test_gamma_standard_error_matches_an_independent_regression() -> None:
     cov = ss_res[0] / (F.size - 1) * np.linalg.inv(x.T @ x)
     assert fit.gamma_w_per_n1_5 == pytest.approx(coef[0], rel=1e-12)
     assert fit.gamma_se == pytest.approx(np.sqrt(cov[0, 0]), rel=1e-9)
+    from scipy import stats  # here: scipy.stats is a second of every worker's collection
+
     half = stats.t.ppf(0.975, F.size - 1) * fit.gamma_se
     assert fit.gamma_ci95 == pytest.approx((coef[0] - half, coef[0] + half))
     assert fit.residuals_w == pytest.approx(tuple(p - coef[0] * F**1.5))
