@@ -56,5 +56,11 @@ def test_a_change_to_the_hold_summary_reaches_all_three_runners(changed: list[st
     # and the same definitions give figures of the same flight: the sweep's run is the lockstep flight
     assert swept["position_error_rms_3d_m"] == lockstep["position_error_rms_3d_m"]
     assert live["aborted"] is None and lockstep["aborted"] is None
-    # on the wall clock and in lockstep alike the monitor samples at 20 Hz: 2 s of hold, about 40 samples
-    assert 30 <= live["samples"] <= 41 and lockstep["samples"] == 40
+    # on the wall clock and in lockstep alike the monitor samples at 20 Hz: 2 s of hold, 40 samples in
+    # lockstep; on the wall clock the hold starts later when the arms moved into it (a late estimate on
+    # a loaded machine), so the 20 Hz is counted over the hold it measured: at most one sample a
+    # period (one more where a late sample is followed by one on time), and at least 3 in 4 (late
+    # wake-ups drop samples rather than burst); quiet, 34 samples over 1.67 s of hold
+    hold_s = live["phases"]["hold"]["duration_s"]
+    assert 0.75 * 20 * hold_s <= live["samples"] <= 20 * hold_s + 2, (live["samples"], hold_s)
+    assert hold_s > 0 and lockstep["samples"] == 40
