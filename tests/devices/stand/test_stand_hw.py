@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from bench.devices.stand import protocol as p
 from bench.devices.stand.base import SafetyLimits, Sample
-from bench.devices.stand.hw import SerialStand, send_estop
+from bench.devices.stand.hw import SLEW_LEAD_S, SerialStand, send_estop
 from bench.errors import DeviceError, DeviceTimeout, LinkLost, SafetyTrip, SpecError
 from bench.sim.stand.faults import SimFault
 from bench.sim.stand.server import SimStand, start_sim_stand
@@ -58,7 +58,13 @@ def test_throttle_is_slewed_on_stand_time(sim: SimStand) -> None:
         got = samples_until(stand, t0 + 1.5)
         moving = [s for s in got if 1000 < s.throttle_us < 1500]
         reached = next(s for s in got if s.throttle_us == 1500)
-        assert 0.97 <= reached.t_s - moving[0].t_s <= 1.5  # 500 us at 500 us/s (later only if commands lag)
+        assert reached.t_s - moving[0].t_s <= 1.5  # 500 us at 500 us/s, later only if commands lag
+        # never faster than 500 us/s over any stretch of stand time, give or take the ramp's lead
+        # over the throttle the stand reports (SLEW_LEAD_S of slew, 50 us): a first command that lagged
+        # more than the last ends the ramp sooner after it (0.965 s seen on a loaded machine)
+        lead_us = 500.0 * SLEW_LEAD_S
+        for a, b in itertools.combinations(got, 2):
+            assert b.throttle_us - a.throttle_us <= 500.0 * (b.t_s - a.t_s) + lead_us + 1, (a, b)
         steps = [b.throttle_us - a.throttle_us for a, b in itertools.pairwise(got)]
         assert max(steps) <= 50 and min(steps) >= 0  # 10 us per 20 ms command; 0.1 s of slew if they bunch
 
