@@ -33,15 +33,11 @@ class _Node:
         self.shutting_down = shutting_down
 
 
-def _node(i: int, shutting_down: bool = False) -> Any:
-    return _Node(i, shutting_down)
-
-
 @pytest.mark.parametrize("flies", [True, False])
 @pytest.mark.parametrize("module_fixture", [True, False])
 def test_xdist_reads_every_group_back_as_its_unit_and_kind(flies: bool, module_fixture: bool) -> None:
     sched: Any = object.__new__(LoadGroupScheduling)
-    node = _node(0)
+    node = _Node(0)
     sched.numnodes, sched.collection = 2, None
     sched.assigned_work, sched.registered_collections = {node: {}}, {}
     units = [unit_of("tests/a.py", nodeid, flies, module_fixture) for nodeid in NODEIDS]
@@ -61,7 +57,7 @@ def _scheduler(queue: list[str], nodes: list[Any]) -> Any:
 
 
 def test_a_cpu_worker_flies_only_once_no_cpu_bound_work_is_left() -> None:
-    nodes = [_node(i) for i in range(5)]
+    nodes = [_Node(i) for i in range(5)]
     both = _scheduler([f"{FLIGHT_GROUP}tests/f.py", "tests/c.py"], nodes)
     assert both._next_scope(nodes[3]) == "tests/c.py"
     assert both._next_scope(nodes[0]) == f"{FLIGHT_GROUP}tests/f.py"
@@ -73,7 +69,6 @@ def test_a_cpu_worker_flies_only_once_no_cpu_bound_work_is_left() -> None:
 
 
 def test_work_whose_kind_has_no_live_worker_goes_to_anyone() -> None:
-    nodes = [_node(0), _node(1, shutting_down=True), _node(2, shutting_down=True), _node(3, shutting_down=True)]
-    nodes += [_node(4, shutting_down=True)]
+    nodes: list[Any] = [_Node(0), *(_Node(i, shutting_down=True) for i in range(1, 5))]
     sched = _scheduler(["tests/c.py"], nodes)
     assert sched._next_scope(nodes[0]) == "tests/c.py"

@@ -67,17 +67,17 @@ def ask_timed(link: Link, board: AvrStand, name: str, *args: object) -> tuple[p.
 
 
 def spin(link: Link, board: AvrStand, throttle_us: int) -> float:
+    """Run the motor at ``throttle_us`` once the pin carries it; the emulated time the command arrived."""
     reply, asked_s = ask_timed(link, board, "THR", throttle_us)
     assert reply.ok
-    return wait_pin(board, throttle_us, asked_s)
+    wait_pin(board, throttle_us, asked_s)
+    return asked_s
 
 
 def test_a_silent_host_is_cut_by_the_watchdog_within_one_period(link: Link, board: AvrStand) -> None:
     period_s = 0.2
     assert link.ask("WDT", round(period_s * 1000)).ok
-    reply, last_command_s = ask_timed(link, board, "THR", 1400)
-    assert reply.ok
-    wait_pin(board, 1400, last_command_s)
+    last_command_s = spin(link, board, 1400)
     heard = link.lines(3 * period_s)  # the host hangs
     cut_s = wait_pin(board, 1000, last_command_s)
     FIGURES["watchdog fall after the last command, s (period 0.2)"] = cut_s - last_command_s
