@@ -28,6 +28,8 @@ class Link:
     #: samples and events seen while waiting for replies (in order)
     samples: list[Sample] = field(default_factory=list)
     events: list[p.Event] = field(default_factory=list)
+    #: '\n' bytes written: the number of command lines this link has given the stand
+    newlines_sent: int = 0
 
     def __post_init__(self) -> None:
         self.ser = serial.Serial(self.port_path, p.BAUD, timeout=0.02)
@@ -46,12 +48,17 @@ class Link:
             if time.monotonic() >= deadline:
                 return out
 
-    def send_raw(self, raw: bytes) -> None:
+    def write(self, raw: bytes) -> None:
+        """Every write goes here, so ``newlines_sent`` counts the command lines the stand was given."""
         self.ser.write(raw)
+        self.newlines_sent += raw.count(b"\n")
+
+    def send_raw(self, raw: bytes) -> None:
+        self.write(raw)
 
     def reply(self, raw: bytes, timeout_s: float = 3.0) -> p.Reply:
         """Write ``raw`` and return the first reply line (samples and events on the way are kept)."""
-        self.ser.write(raw)
+        self.write(raw)
         return self.next_reply(timeout_s)
 
     def next_reply(self, timeout_s: float = 3.0) -> p.Reply:
@@ -86,5 +93,5 @@ class Link:
                     self.events.append(msg)
             if len(got) > 1 and got[-1].t_s - got[0].t_s >= seconds_stand:
                 return got
-            self.ser.write(p.encode_command("PING"))  # keep the watchdog fed; replies are skipped
+            self.write(p.encode_command("PING"))  # keep the watchdog fed; replies are skipped
         raise AssertionError(f"{self.kind}: {len(got)} samples in {timeout_s} s")

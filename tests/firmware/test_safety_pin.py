@@ -23,8 +23,13 @@ RATE_HZ = 200  # the stream these cases run, one sample = 5 ms
 FIGURES: dict[str, float] = {}
 
 
+#: command lines written to the module's board by links already closed
+_LINES_BEFORE = {"n": 0}
+
+
 @pytest.fixture(scope="module")
 def board(built_firmware: FirmwareBuild) -> Iterator[AvrStand]:
+    _LINES_BEFORE["n"] = 0
     with start_avr_stand(seed=5) as b:
         yield b
 
@@ -39,6 +44,7 @@ def link(board: AvrStand) -> Iterator[Link]:
     yield link
     link.ask("STREAM", 0)
     link.close()
+    _LINES_BEFORE["n"] += link.newlines_sent
 
 
 def wait_pin(board: AvrStand, width_us: float, after_s: float, timeout_s: float = 5.0) -> float:
@@ -55,15 +61,17 @@ def wait_pin(board: AvrStand, width_us: float, after_s: float, timeout_s: float 
 def ask_timed(link: Link, board: AvrStand, name: str, *args: object) -> tuple[p.Reply, float]:
     """The reply to the command and the emulated time its line reached the UART.
 
-    The harness reports that time on its own channel, which may be read after the reply has come
-    back over the pty: the time is waited for, not read as whatever line came last."""
-    n = len(board.line_times_s)
+    The harness reports each line's time on its own channel ("L <t_us>" per '\n', in order), and
+    that report may be read after the reply has come back over the pty, for this line or an earlier
+    one. So neither the last report nor the count before asking names this line: its place does,
+    the number of lines written to the board so far."""
     reply = link.ask(name, *args)
+    line_no = _LINES_BEFORE["n"] + link.newlines_sent  # 1-based: this command's line
     deadline = time.monotonic() + 5.0
-    while len(board.line_times_s) <= n:
+    while len(board.line_times_s) < line_no:
         assert time.monotonic() < deadline, f"the harness never reported the line of {name}"
         time.sleep(0.001)
-    return reply, board.line_times_s[n]
+    return reply, board.line_times_s[line_no - 1]
 
 
 def spin(link: Link, board: AvrStand, throttle_us: int) -> float:
