@@ -127,9 +127,21 @@ def test_a_silent_servo_mid_flight_is_held_and_recorded(tmp_path):
         _out, err = proc.communicate(timeout=15)
     assert proc.returncode == 0 and "Traceback" not in err, err
     decisions = topic(record, "/companion/morphology")
-    held = [m for t, m in decisions if t > marks["silent"] and "faulted" in m.reason]
-    assert held and not held[0].move
-    assert not [m for t, m in decisions if t > marks["silent"] and m.move]
+    # the companion learns of the fault from the driver, which calls a servo silent after 3 polls
+    # in a row without its answer (each poll waiting out the sync read's and the retries' packet
+    # timeouts: about 2 s here) and says so on /arms/servos. A move decided before the companion
+    # was told was decided on what it knew; the promise is a hold once it is told, and no move after
+    reported_s = next(
+        m.timestamp.ToNanoseconds() * 1e-9
+        for t, m in topic(record, "/arms/servos")
+        if t > marks["silent"] and any(e.silent for e in m.servos)
+    )
+    held = [(t, m) for t, m in decisions if t > marks["silent"] and "faulted" in m.reason]
+    assert held and not held[0][1].move
+    noticed_s = held[0][0]
+    assert reported_s - marks["silent"] < 4.0
+    assert abs(noticed_s - reported_s) < 0.5  # the companion reads the driver's state every step
+    assert not [m for t, m in decisions if t >= noticed_s and m.move]
     logs = [m.message for t, m in topic(record, "/log") if t > marks["silent"]]
     assert any("fault" in text for text in logs)
     after = truth.between(marks["silent"], marks["end"])
