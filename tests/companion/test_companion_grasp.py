@@ -128,8 +128,9 @@ def test_a_silent_servo_mid_flight_is_held_and_recorded(tmp_path):
     assert proc.returncode == 0 and "Traceback" not in err, err
     decisions = topic(record, "/companion/morphology")
     # the companion learns of the fault from the driver, which calls a servo silent after 3 polls
-    # in a row without its answer (each poll waiting out the sync read's and the retries' packet
-    # timeouts: about 2 s here) and says so on /arms/servos. A move decided before the companion
+    # in a row without its answer and says so on /arms/servos. On the twin bus (TWIN_BUS_OPTIONS:
+    # 50 ms latency, 5 retries) a poll waits out 7 packet timeouts of about 0.1 s, the sync read's
+    # and 6 tries alone: 3 polls are 2.1 s (2.06 s measured). A move decided before the companion
     # was told was decided on what it knew; the promise is a hold once it is told, and no move after
     reported_s = next(
         m.timestamp.ToNanoseconds() * 1e-9
