@@ -42,9 +42,11 @@ def link(board: AvrStand) -> Iterator[Link]:
     for name in ("CUR_MAX", "THRUST_MAX", "TEMP_MAX"):
         link.ask("LIM", name, f"{p.STAND_LIMIT_BOOT[name]:g}")
     yield link
-    link.ask("STREAM", 0)
-    link.close()
-    _LINES_BEFORE["n"] += link.newlines_sent
+    try:
+        link.ask("STREAM", 0)
+    finally:  # counted even when the board did not answer, so the next test's lines keep their place
+        link.close()
+        _LINES_BEFORE["n"] += link.newlines_sent
 
 
 def wait_pin(board: AvrStand, width_us: float, after_s: float, timeout_s: float = 5.0) -> float:
