@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import os
 import signal
 import subprocess
 import sys
@@ -63,11 +64,18 @@ def sim_bench(tmp_path: Path, truth_record: Path | None = None, **options) -> It
 def companion_process(
     bench: SimBench, record: Path, mode: str = "adaptive", extra: tuple[str, ...] = ()
 ) -> Iterator[subprocess.Popen]:
-    """``bench companion`` in its own process (``extra``: more flags); stopped with Ctrl-C (SIGINT) at the end."""
+    """``bench companion`` in its own process (``extra``: more flags); stopped with Ctrl-C (SIGINT) at the end.
+
+    It stops within a second or so. One that is still running 15 s after Ctrl-C is hung: it is sent
+    SIGABRT, which Python's fault handler (on in that process) answers with every thread's stack on
+    stderr, and the test fails with them."""
     args = [sys.executable, "-m", "bench.cli", "companion", "--vehicle", bench.companion_url, "--mode", mode, *extra]
     if mode != "fixed":
         args += ["--arms", f"serial://{bench.dxl_path}?{TWIN_BUS_OPTIONS}"]
-    proc = subprocess.Popen([*args, "--record", str(record)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    env = {**os.environ, "PYTHONFAULTHANDLER": "1"}
+    proc = subprocess.Popen(
+        [*args, "--record", str(record)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+    )
     try:
         line = proc.stdout.readline()
         assert line.startswith("companion ready"), proc.stderr.read() if proc.poll() is not None else line
@@ -78,8 +86,14 @@ def companion_process(
         try:
             proc.communicate(timeout=15)
         except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.communicate()
+            proc.send_signal(signal.SIGABRT)
+            try:
+                _out, err = proc.communicate(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                _out, err = proc.communicate()
+            hung = f"the companion did not stop within 15 s of Ctrl-C; its stderr:\n{err[-6000:]}"
+            raise AssertionError(hung) from None
 
 
 class TruthSampler:

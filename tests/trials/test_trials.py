@@ -99,12 +99,16 @@ def test_ctrl_c_lands_names_the_cause_and_exits_3(tmp_path):
     )
     deadline = time.monotonic() + 90
     assert proc.stderr is not None
+    seen = []  # the lines read here are not in what communicate() returns
     for line in proc.stderr:
+        seen.append(line)
         if re.match(r"\s*[\d.]+ s  hold ", line) or time.monotonic() > deadline:  # the progress line's phase
             break
+    else:
+        raise AssertionError("the trial ended before its hold:\n" + "".join(seen))
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 3, err
+    assert proc.returncode == 3, "".join(seen) + err
     assert "trial aborted: Ctrl-C" in err and "Traceback" not in err
     assert '"aborted": "Ctrl-C"' in out
     assert _complete(record)
