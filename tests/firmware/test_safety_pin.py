@@ -37,12 +37,12 @@ def board(built_firmware: FirmwareBuild) -> Iterator[AvrStand]:
 @pytest.fixture
 def link(board: AvrStand) -> Iterator[Link]:
     link = Link(board.port_path, "avr")
-    for cmd in (("STREAM", 0), ("THR", 1000), ("CLR",), ("WDT", 1000), ("LIM", "THR_MAX", "2000")):
-        link.ask(*cmd)
-    for name in ("CUR_MAX", "THRUST_MAX", "TEMP_MAX"):
-        link.ask("LIM", name, f"{p.STAND_LIMIT_BOOT[name]:g}")
-    yield link
     try:
+        for cmd in (("STREAM", 0), ("THR", 1000), ("CLR",), ("WDT", 1000), ("LIM", "THR_MAX", "2000")):
+            link.ask(*cmd)
+        for name in ("CUR_MAX", "THRUST_MAX", "TEMP_MAX"):
+            link.ask("LIM", name, f"{p.STAND_LIMIT_BOOT[name]:g}")
+        yield link
         link.ask("STREAM", 0)
     finally:  # counted even when the board did not answer, so the next test's lines keep their place
         link.close()
